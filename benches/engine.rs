@@ -43,10 +43,43 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
+/// The paper scenario with every de-noiser compensated from the INS's own state.
+fn compensated(text: &str) -> String {
+    text.replace(
+        "kind = \"wavelet\"",
+        "kind = \"wavelet\"\ncompensate = \"nav\"",
+    )
+    .replace("kind = \"fos\"", "kind = \"fos\"\ncompensate = \"nav\"")
+}
+
+/// The cost of `compensate = "nav"`: the same runs with and without it, in one group.
+fn bench_compensation(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-120s.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let nav = compensated(&text);
+    assert_eq!(nav.matches("compensate = \"nav\"").count(), 2);
+    let mut g = c.benchmark_group("engine_paper_120s_compensation");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(1));
+    for (name, t) in [("none", text.as_str()), ("nav", nav.as_str())] {
+        let scenario = Scenario::parse(t, &path).unwrap();
+        let seed = scenario.seed;
+        let p = Prepared::new(scenario).unwrap();
+        let mut run = 0u64;
+        g.bench_function(format!("one_run_one_thread_compensate_{name}"), |b| {
+            b.iter(|| {
+                run += 1;
+                p.run(seed, run % 64).unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
 criterion_group! {
     name = benches;
     // Criterion's plots need a system font, which this crate deliberately does not use.
     config = Criterion::default().without_plots();
-    targets = bench
+    targets = bench, bench_compensation
 }
 criterion_main!(benches);

@@ -115,6 +115,17 @@ enum Command {
         #[arg(long)]
         jobs: Option<usize>,
     },
+    /// Write the trajectory a `[motion.random]` scenario draws for one run as an ordinary scenario.
+    Trajectory {
+        /// Scenario TOML file with a `[motion.random]` table.
+        scenario: PathBuf,
+        /// Which run's trajectory (the draws are seeded per run).
+        #[arg(long, default_value_t = 0)]
+        run: u64,
+        /// Output scenario file.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Merge the results folders of the shards of one experiment.
     Merge {
         /// Shard results folders.
@@ -261,6 +272,20 @@ fn dispatch(cmd: Command) -> Result<()> {
             let rep = insbench::engine::sweep::sweep(&sweep, &out, jobs)?;
             println!("{}", rep.markdown);
             println!("wrote {}", out.join("sweep.parquet").display());
+        }
+        Command::Trajectory {
+            scenario,
+            run,
+            output,
+        } => {
+            let text = std::fs::read_to_string(&scenario)
+                .map_err(|e| insbench::Error::io(&scenario, e))?;
+            let s = Scenario::parse(&text, &scenario)?;
+            let body = insbench::motion::random::materialize(&text, &s, run)?;
+            // The written file must itself be a valid scenario.
+            Scenario::parse(&body, &output)?;
+            insbench::io::atomic::write_string(&output, &body)?;
+            println!("wrote {}", output.display());
         }
         Command::Merge {
             dirs,

@@ -118,6 +118,14 @@ impl Scenario {
         self.initial.validate(&ctx)?;
         self.motion
             .validate(&ctx, self.duration_s, self.sample_rate_hz)?;
+        if let Some(r) = &self.motion.random {
+            r.validate(
+                &ctx,
+                self.duration_s,
+                self.sample_rate_hz,
+                self.initial.speed_mps,
+            )?;
+        }
         let mut labels = std::collections::BTreeSet::new();
         for m in &self.methods {
             if !labels.insert(m.label.as_str()) {
@@ -129,6 +137,17 @@ impl Scenario {
             }
             // Building validates every parameter now, not in the middle of a run.
             m.build(&ctx)?;
+            if m.compensate == crate::denoise::Compensate::Nav
+                && self.evaluation.outage_mode == crate::engine::OutageMode::Kf
+            {
+                // The prediction would come from a free-inertial solution that drifts for
+                // an hour; compensating from the filter's solution is not implemented.
+                return Err(Error::invalid(
+                    &ctx,
+                    format!("method `{}`.compensate", m.label),
+                    "\"nav\" is not available with evaluation.outage_mode = \"kf\" (it would predict from an unaided hour-long solution); use \"none\" or \"reference\"",
+                ));
+            }
         }
         self.imu.resolve(&ctx)?;
         self.evaluation.validate(&ctx, self.duration_s)?;

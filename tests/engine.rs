@@ -180,3 +180,53 @@ fn bad_scenario_exits_2_naming_file_and_field() {
     );
     assert!(!out.exists(), "a failed run left output behind");
 }
+
+#[test]
+fn per_run_trajectories_and_nav_compensation_are_deterministic_across_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/random-120s.toml");
+    let text = std::fs::read_to_string(p)
+        .unwrap()
+        .replace("kind = \"fos\"", "kind = \"fos\"\ncompensate = \"nav\"")
+        .replace("duration_s = 120.0", "duration_s = 30.0");
+    let s = dir.path().join("random.toml");
+    std::fs::write(&s, text).unwrap();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    let o = |out: &Path, jobs| RunOptions {
+        runs: Some(4),
+        ..opts(out, jobs, Shard::ALL)
+    };
+    run(&s, &o(&a, 1)).unwrap();
+    run(&s, &o(&b, 2)).unwrap();
+    assert_eq!(
+        std::fs::read(a.join("runs.parquet")).unwrap(),
+        std::fs::read(b.join("runs.parquet")).unwrap()
+    );
+    // The compensation mode is recorded per method.
+    let runs = read(&a, "runs");
+    let Some(insbench::io::Column::Str(c)) = runs.column("compensate") else {
+        panic!("no compensate column");
+    };
+    assert!(c.iter().any(|x| x == "nav") && c.iter().any(|x| x == "none"));
+    // Every registry metric is in runs.parquet and summarised in summary.parquet.
+    let summary = read(&a, "summary");
+    let Some(insbench::io::Column::Str(metrics)) = summary.column("metric") else {
+        panic!("no metric column");
+    };
+    for name in insbench::engine::registry::summary_columns() {
+        if name == "kf_mean_nis" || name.contains("outage") {
+            continue;
+        }
+        assert!(runs.column(name).is_some(), "runs.parquet lacks {name}");
+        assert!(metrics.iter().any(|m| m == name), "summary lacks {name}");
+    }
+    let md = std::fs::read_to_string(a.join("summary.md")).unwrap();
+    for heading in [
+        "gyro z RMSE (°/s)",
+        "max heading error (°)",
+        "mean roll error (°)",
+    ] {
+        assert!(md.contains(heading), "summary.md lacks {heading}");
+    }
+}

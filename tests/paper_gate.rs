@@ -1,4 +1,10 @@
-//! The CI gate of issue 8 on the paper's 120 s scenario (20 seeded runs each).
+//! The CI gate on the paper's 120 s conditions (20 seeded runs each).
+//!
+//! The physical gate (docs/reproduction.md): on a rotating Earth, with every
+//! de-noiser compensated from the INS's own navigation state and FOS's
+//! constant term a candidate under the 4 % threshold, FOS must beat the
+//! wavelet on the whole-cycle trajectory and on one generated random
+//! trajectory. The faithful-setup gate below it is kept.
 //!
 //! What is true for the faithful setup (paper Tables 1–2, constant term fitted
 //! first as in the paper's eq. 22) is that neither FOS nor wavelet de-noising
@@ -16,9 +22,100 @@ use insbench::io::{Column, Table};
 
 const RUNS: usize = 20;
 
-fn scenario_text() -> String {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-120s.toml");
+// Physical-gate thresholds [max, mean horizontal error], set from 200-run
+// measurements with a margin (docs/reproduction.md; measured values beside).
+// paper-120s-zero-mean, 200 runs: FOS median improvement 55.2 % / 52.4 % (WDN 0.1 % / 0.1 %),
+// FOS beats WDN in 90 % / 84 % of paired runs.
+const ZERO_MEAN_MIN_IMPROVEMENT: [f64; 2] = [30.0, 25.0];
+const ZERO_MEAN_MIN_WIN: [f64; 2] = [0.70, 0.65];
+// random-120s with per_run = false (one drawn trajectory, DC share 0.25), 200 runs:
+// FOS 66.8 % / 70.9 % (WDN 0.0 % / 0.1 %), FOS beats WDN in 97 % / 98 % of paired runs.
+const RANDOM_MIN_IMPROVEMENT: [f64; 2] = [45.0, 45.0];
+const RANDOM_MIN_WIN: [f64; 2] = [0.85, 0.85];
+
+fn scenario_file(name: &str) -> String {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name);
     std::fs::read_to_string(p).unwrap()
+}
+
+fn scenario_text() -> String {
+    scenario_file("paper-120s.toml")
+}
+
+/// Earth rotating, WDN and FOS compensated from the INS's own state, FOS's constant a candidate.
+fn physical(text: &str) -> String {
+    let t = text
+        .replace(
+            "kind = \"wavelet\"",
+            "kind = \"wavelet\"\ncompensate = \"nav\"",
+        )
+        .replace("kind = \"fos\"", "kind = \"fos\"\ncompensate = \"nav\"")
+        .replace("constant = \"first\"", "constant = \"candidate\"");
+    assert!(t.contains("earth_rotation = true"));
+    assert_eq!(t.matches("compensate = \"nav\"").count(), 2);
+    assert!(t.contains("constant = \"candidate\""));
+    t
+}
+
+fn improvements(r: &dyn Fn(&str, &str) -> Vec<f64>, m: &str, metric: &str) -> Vec<f64> {
+    r(m, metric)
+        .iter()
+        .zip(r("NSY", metric))
+        .map(|(x, n)| (n - x) / n * 100.0)
+        .collect()
+}
+
+/// The gate proper: FOS's median improvement over NSY, its lead over WDN and its paired win rate.
+fn gate(r: &dyn Fn(&str, &str) -> Vec<f64>, name: &str, min_imp: [f64; 2], min_win: [f64; 2]) {
+    for (i, metric) in ["max_horiz_err_m", "mean_horiz_err_m"]
+        .into_iter()
+        .enumerate()
+    {
+        let fos = median(&improvements(r, "FOS", metric));
+        let wdn = median(&improvements(r, "WDN", metric));
+        let w = win_rate(&r("FOS", metric), &r("WDN", metric));
+        println!(
+            "{name} {metric}: median improvement FOS {fos:.1} %, WDN {wdn:.1} %; FOS beats WDN in {:.0} % of runs",
+            w * 100.0
+        );
+        assert!(
+            fos >= min_imp[i],
+            "{name} {metric}: FOS improvement {fos:.1} % < {}",
+            min_imp[i]
+        );
+        assert!(
+            fos > wdn,
+            "{name} {metric}: FOS {fos:.1} % not above WDN {wdn:.1} %"
+        );
+        assert!(
+            w >= min_win[i],
+            "{name} {metric}: win rate {w:.2} < {}",
+            min_win[i]
+        );
+    }
+}
+
+#[test]
+fn physical_gate_fos_beats_wavelet_on_the_whole_cycle_trajectory() {
+    let r = results(&physical(&scenario_file("paper-120s-zero-mean.toml")));
+    // Thresholds: see the measured 200-run values beside each number.
+    gate(
+        &r,
+        "zero-mean",
+        ZERO_MEAN_MIN_IMPROVEMENT,
+        ZERO_MEAN_MIN_WIN,
+    );
+}
+
+#[test]
+fn physical_gate_fos_beats_wavelet_on_a_generated_random_trajectory() {
+    let text =
+        physical(&scenario_file("random-120s.toml")).replace("per_run = true", "per_run = false");
+    assert!(text.contains("per_run = false"));
+    let r = results(&text);
+    gate(&r, "random", RANDOM_MIN_IMPROVEMENT, RANDOM_MIN_WIN);
 }
 
 /// Run a variant of paper-120s and return max/mean horizontal error per method label.

@@ -6,6 +6,7 @@
 //! methods, so a method only has to de-noise one segment.
 
 pub mod butterworth;
+pub mod compensate;
 pub mod fos;
 pub mod moving_average;
 pub mod raw;
@@ -19,6 +20,7 @@ use serde::Deserialize;
 use crate::axis::Axis;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
+pub use compensate::{Compensate, NavFrame};
 pub use segment::{LastSegment, Segmentation};
 
 /// Per-segment diagnostics a method reports.
@@ -80,6 +82,9 @@ pub struct MethodConfig {
     pub label: String,
     /// Method kind: `raw`, `fos`, `wavelet`, `butterworth`, `moving_average`.
     pub kind: String,
+    /// Navigation compensation: `none` (default), `nav` (the INS's own state) or `reference` (oracle).
+    #[serde(default)]
+    pub compensate: Compensate,
     /// How the signal is cut into segments.
     #[serde(default)]
     pub segmentation: Segmentation,
@@ -134,6 +139,8 @@ pub struct AxisMethods {
     pub label: String,
     /// Kind from the scenario.
     pub kind: String,
+    /// Navigation compensation around the de-noiser.
+    pub compensate: Compensate,
     /// Segmentation shared by the axes.
     pub segmentation: Segmentation,
     /// One de-noiser per axis in [`Axis::ALL`] order.
@@ -141,8 +148,33 @@ pub struct AxisMethods {
 }
 
 impl AxisMethods {
-    /// De-noise all six axes of `imu`; returns the output series and each axis's segment reports.
-    pub fn apply(&self, imu: &ImuSeries) -> Result<(ImuSeries, Vec<Vec<SegmentReport>>)> {
+    /// De-noise all six axes of `imu` with the method's compensation; returns the
+    /// output series and each axis's segment reports.
+    ///
+    /// Compensation needs the navigation frame; without one (a user's log) only
+    /// `compensate = "none"` is possible.
+    pub fn apply(
+        &self,
+        imu: &ImuSeries,
+        frame: Option<&NavFrame>,
+    ) -> Result<(ImuSeries, Vec<Vec<SegmentReport>>)> {
+        let c = match (self.compensate, frame) {
+            (Compensate::None, _) => return self.apply_plain(imu),
+            (Compensate::Nav, Some(f)) => compensate::with_nav(self, imu, f)?,
+            (Compensate::Reference, Some(f)) => compensate::with_reference(self, imu, f)?,
+            (c, None) => {
+                return Err(Error::Input(format!(
+                    "method `{}`: compensate = \"{}\" needs a navigation state, which a recorded log does not give; use compensate = \"none\"",
+                    self.label,
+                    c.name()
+                )));
+            }
+        };
+        Ok((c.imu, c.reports))
+    }
+
+    /// De-noise all six axes of `imu` as they are (no compensation).
+    pub fn apply_plain(&self, imu: &ImuSeries) -> Result<(ImuSeries, Vec<Vec<SegmentReport>>)> {
         let mut out = imu.clone();
         let mut reports = Vec::with_capacity(6);
         for axis in Axis::ALL {
@@ -172,6 +204,13 @@ impl MethodConfig {
         }
         self.segmentation
             .validate(&format!("{context}: method `{}`", self.label))?;
+        if self.compensate == Compensate::Nav && self.segmentation.overlap_s > 0.0 {
+            return Err(Error::invalid(
+                context,
+                format!("method `{}`.segmentation.overlap_s", self.label),
+                "must be 0 with compensate = \"nav\": the INS state is carried causally from one segment to the next",
+            ));
+        }
         let mut per_axis = Vec::with_capacity(6);
         for axis in Axis::ALL {
             let mut table = self.params.clone();
@@ -186,6 +225,7 @@ impl MethodConfig {
         Ok(AxisMethods {
             label: self.label.clone(),
             kind: self.kind.clone(),
+            compensate: self.compensate,
             segmentation: self.segmentation.clone(),
             per_axis,
         })

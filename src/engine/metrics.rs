@@ -15,6 +15,22 @@ pub struct EpochError {
     pub vel_mps: f64,
     /// Rotation angle between estimated and reference attitude, rad.
     pub att_rad: f64,
+    /// Roll error (estimate − reference), wrapped to (−π, π], rad.
+    pub roll_rad: f64,
+    /// Pitch error (estimate − reference), rad.
+    pub pitch_rad: f64,
+    /// Heading (azimuth) error (estimate − reference), wrapped to (−π, π], rad.
+    pub heading_rad: f64,
+}
+
+/// An angle difference wrapped to (−π, π], so 359° against 1° reads as −2°.
+pub fn wrap_angle(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI {
+        w - std::f64::consts::TAU
+    } else {
+        w
+    }
 }
 
 /// Compare an estimated state with the reference state.
@@ -28,11 +44,16 @@ pub fn epoch_error(earth: &Earth, reference: &NavState, est: &NavState) -> Epoch
     let dc = reference.c_bl.transpose() * est.c_bl;
     // Rotation angle from the trace, clamped against rounding just outside [−1, 1].
     let cos_angle = ((dc.trace() - 1.0) / 2.0).clamp(-1.0, 1.0);
+    let (r0, p0, a0) = reference.euler();
+    let (r1, p1, a1) = est.euler();
     EpochError {
         horiz_m: dn.hypot(de),
         vert_m: est.h_m - reference.h_m,
         vel_mps: (est.vel_enu - reference.vel_enu).norm(),
         att_rad: cos_angle.acos(),
+        roll_rad: wrap_angle(r1 - r0),
+        pitch_rad: p1 - p0,
+        heading_rad: wrap_angle(a1 - a0),
     }
 }
 
@@ -77,6 +98,12 @@ pub struct NavMetrics {
     pub vel: SeriesStats,
     /// Attitude error angle, rad.
     pub att: SeriesStats,
+    /// Roll error, rad.
+    pub roll: SeriesStats,
+    /// Pitch error, rad.
+    pub pitch: SeriesStats,
+    /// Heading error, rad.
+    pub heading: SeriesStats,
 }
 
 impl NavMetrics {
@@ -87,6 +114,9 @@ impl NavMetrics {
             vert: SeriesStats::of(errors.iter().map(|e| e.vert_m)),
             vel: SeriesStats::of(errors.iter().map(|e| e.vel_mps)),
             att: SeriesStats::of(errors.iter().map(|e| e.att_rad)),
+            roll: SeriesStats::of(errors.iter().map(|e| e.roll_rad)),
+            pitch: SeriesStats::of(errors.iter().map(|e| e.pitch_rad)),
+            heading: SeriesStats::of(errors.iter().map(|e| e.heading_rad)),
         }
     }
 }
@@ -241,6 +271,37 @@ mod tests {
         let mut b = a;
         b.c_bl = *nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), 0.01).matrix();
         assert!((epoch_error(&e, &a, &b).att_rad - 0.01).abs() < 1e-12);
+    }
+
+    #[test]
+    fn heading_error_wraps_and_roll_pitch_are_signed() {
+        let e = Earth::default();
+        let a = NavState::from_euler(
+            0.5,
+            0.5,
+            0.0,
+            Vector3::zeros(),
+            0.0,
+            0.0,
+            359f64.to_radians(),
+        );
+        let b = NavState::from_euler(
+            0.5,
+            0.5,
+            0.0,
+            Vector3::zeros(),
+            0.002,
+            -0.003,
+            1f64.to_radians(),
+        );
+        let err = epoch_error(&e, &a, &b);
+        assert!(
+            (err.heading_rad - 2f64.to_radians()).abs() < 1e-9,
+            "{err:?}"
+        );
+        assert!((err.roll_rad - 0.002).abs() < 1e-12);
+        assert!((err.pitch_rad + 0.003).abs() < 1e-12);
+        assert!((wrap_angle(-3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! resume, sharding and merging (DESIGN.md §1, §9).
 
 pub mod metrics;
+pub mod registry;
 pub mod runner;
 pub mod store;
 pub mod summary;

@@ -2,10 +2,11 @@
 //! and metrics; and the result tables built from a batch of runs.
 
 use crate::axis::Axis;
-use crate::denoise::{AxisMethods, SegmentDetail};
+use crate::denoise::{AxisMethods, NavFrame, SegmentDetail, SegmentReport};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
 use crate::engine::metrics::{EpochError, NavMetrics, epoch_error, improvement_pct, rmse};
+use crate::engine::registry::RUN_METRICS;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
 use crate::io::{Column, Table};
@@ -91,13 +92,28 @@ impl Prepared {
         self.scenario.evaluation.series_runs.contains(&run)
     }
 
-    /// Do run `run` with master seed `seed`.
-    pub fn run(&self, seed: u64, run: u64) -> Result<RunOutput> {
-        let reference = &self.reference;
-        let noisy = sensors::corrupt(&self.model, &reference.imu, seed, run);
-        let keep = self.keeps_series(run);
-        // One set of fixes per run: every method is aided by the same GPS noise (paired comparison).
-        let gps = match (self.scenario.evaluation.outage_mode, &self.scenario.gps) {
+    /// The reference of run `run`: its own when the scenario draws a trajectory per run.
+    fn reference_for(&self, run: u64) -> Result<std::borrow::Cow<'_, Reference>> {
+        match &self.scenario.motion.random {
+            Some(r) if r.per_run && run != 0 => {
+                let motion = motion::motion_for(&self.scenario, run);
+                Ok(std::borrow::Cow::Owned(motion::reference_of(
+                    &self.scenario,
+                    &motion,
+                )?))
+            }
+            _ => Ok(std::borrow::Cow::Borrowed(&self.reference)),
+        }
+    }
+
+    /// One set of fixes per run: every method is aided by the same GPS noise (paired comparison).
+    fn fixes<'a>(
+        &'a self,
+        reference: &Reference,
+        seed: u64,
+        run: u64,
+    ) -> Option<(&'a kf::GpsConfig, Vec<kf::GpsFix>)> {
+        match (self.scenario.evaluation.outage_mode, &self.scenario.gps) {
             (OutageMode::Kf, Some(cfg)) => Some((
                 cfg,
                 kf::simulate(
@@ -110,88 +126,109 @@ impl Prepared {
                 ),
             )),
             _ => None,
-        };
-        let mut methods = Vec::with_capacity(self.methods.len());
-        for m in &self.methods {
-            let (imu, reports) = m.apply(&noisy)?;
-            let mut fos_terms = Vec::new();
-            for (axis, segments) in Axis::ALL.into_iter().zip(&reports) {
-                for (si, seg) in segments.iter().enumerate() {
-                    if let SegmentDetail::Fos(rep) = &seg.detail {
-                        for (ti, term) in rep.terms.iter().enumerate() {
-                            fos_terms.push(FosRow {
-                                axis,
-                                segment: si,
-                                start: seg.start,
-                                len: seg.len,
-                                term: ti,
-                                freq_hz: term.freq_hz,
-                                amplitude: term.amplitude,
-                                phase_rad: term.phase_rad,
-                                mse_reduction: term.mse_reduction,
-                                synthesized: term.synthesized,
-                                stop: format!("{:?}", rep.stop),
-                            });
-                        }
-                    }
-                }
-            }
-            let mut outages = Vec::with_capacity(self.outages.len());
-            let mut outage_series = Vec::new();
-            let rmse = std::array::from_fn(|i| rmse(&imu.axes[i], &reference.imu.axes[i]));
-            let (errors, positions, kf_stats) = match &gps {
-                None => {
-                    // Positions come from the same mechanization pass, for kept runs only.
-                    let mut positions = Vec::new();
-                    let errors = self.errors(
-                        &reference.states[0],
-                        &imu,
-                        0,
-                        keep.then_some(&mut positions),
-                    );
-                    for &(k0, k1) in &self.outages {
-                        let e = self.errors(&reference.states[k0], &imu.slice(k0..k1), k0, None);
-                        outages.push(NavMetrics::of(&e));
-                        if keep {
-                            outage_series.push(e);
-                        }
-                    }
-                    (errors, positions, None)
-                }
-                Some((cfg, fixes)) => {
-                    let (errors, positions, stats) = self.aided(cfg, fixes, &imu, seed, run, keep);
-                    for &(k0, k1) in &self.outages {
-                        let e = &errors[k0..=k1];
-                        outages.push(NavMetrics::of(e));
-                        if keep {
-                            outage_series.push(e.to_vec());
-                        }
-                    }
-                    (errors, positions, Some(stats))
-                }
-            };
-            let series = keep.then(|| Series {
-                positions,
-                errors: errors.clone(),
-                outage_errors: outage_series,
-                signals: imu,
-            });
-            methods.push(MethodRun {
-                whole: NavMetrics::of(&errors),
-                outages,
-                rmse,
-                fos_terms,
-                series,
-                kf: kf_stats,
-            });
         }
+    }
+
+    /// Do run `run` with master seed `seed`.
+    pub fn run(&self, seed: u64, run: u64) -> Result<RunOutput> {
+        let reference = self.reference_for(run)?;
+        let reference = reference.as_ref();
+        let noisy = sensors::corrupt(&self.model, &reference.imu, seed, run);
+        let gps = self.fixes(reference, seed, run);
+        let ctx = RunContext {
+            reference,
+            gps: gps.as_ref().map(|(c, f)| (*c, f.as_slice())),
+            seed,
+            run,
+            keep: self.keeps_series(run),
+        };
+        let methods = self
+            .methods
+            .iter()
+            .map(|m| self.method_run(m, &noisy, &ctx))
+            .collect::<Result<Vec<_>>>()?;
         Ok(RunOutput { run, methods })
+    }
+
+    /// One method on this run's noise: de-noise, navigate, measure.
+    fn method_run(
+        &self,
+        m: &AxisMethods,
+        noisy: &ImuSeries,
+        ctx: &RunContext,
+    ) -> Result<MethodRun> {
+        let reference = ctx.reference;
+        let frame = NavFrame {
+            earth: &self.earth,
+            initial: &reference.states[0],
+            reference: &reference.states,
+        };
+        let (imu, reports) = m.apply(noisy, Some(&frame))?;
+        let fos_terms = fos_rows(&reports);
+        let rmse = std::array::from_fn(|i| rmse(&imu.axes[i], &reference.imu.axes[i]));
+        let keep = ctx.keep;
+        let mut outages = Vec::with_capacity(self.outages.len());
+        let mut outage_series = Vec::new();
+        let (errors, positions, kf_stats) = match ctx.gps {
+            None => {
+                // Positions come from the same mechanization pass, for kept runs only.
+                let mut positions = Vec::new();
+                let errors = self.errors(
+                    reference,
+                    &reference.states[0],
+                    &imu,
+                    0,
+                    keep.then_some(&mut positions),
+                );
+                for &(k0, k1) in &self.outages {
+                    let e = self.errors(
+                        reference,
+                        &reference.states[k0],
+                        &imu.slice(k0..k1),
+                        k0,
+                        None,
+                    );
+                    outages.push(NavMetrics::of(&e));
+                    if keep {
+                        outage_series.push(e);
+                    }
+                }
+                (errors, positions, None)
+            }
+            Some((cfg, fixes)) => {
+                let (errors, positions, stats) = self.aided(ctx, cfg, fixes, &imu);
+                for &(k0, k1) in &self.outages {
+                    let e = &errors[k0..=k1];
+                    outages.push(NavMetrics::of(e));
+                    if keep {
+                        outage_series.push(e.to_vec());
+                    }
+                }
+                (errors, positions, Some(stats))
+            }
+        };
+        let whole = NavMetrics::of(&errors);
+        let series = keep.then_some(Series {
+            positions,
+            errors,
+            outage_errors: outage_series,
+            signals: imu,
+        });
+        Ok(MethodRun {
+            whole,
+            outages,
+            rmse,
+            fos_terms,
+            series,
+            kf: kf_stats,
+        })
     }
 
     /// Mechanize `imu` from `init` (reference epoch `k0`) and compare every epoch with the reference.
     /// Positions (lat, lon, h) of every epoch are appended to `positions` when given.
     fn errors(
         &self,
+        reference: &Reference,
         init: &NavState,
         imu: &ImuSeries,
         k0: usize,
@@ -199,7 +236,7 @@ impl Prepared {
     ) -> Vec<EpochError> {
         let mut out = Vec::with_capacity(imu.len() + 1);
         nav::mechanize_each(&self.earth, init, imu, |k, s| {
-            out.push(epoch_error(&self.earth, &self.reference.states[k0 + k], s));
+            out.push(epoch_error(&self.earth, &reference.states[k0 + k], s));
             if let Some(p) = positions.as_deref_mut() {
                 p.push((s.lat_rad, s.lon_rad, s.h_m));
             }
@@ -208,37 +245,32 @@ impl Prepared {
     }
 
     /// Run `imu` through the closed-loop INS/GPS filter with GPS withheld in
-    /// the outage windows; errors at every epoch, positions if `keep`.
+    /// the outage windows; errors at every epoch, positions if kept.
     fn aided(
         &self,
+        ctx: &RunContext,
         cfg: &kf::GpsConfig,
         fixes: &[kf::GpsFix],
         imu: &ImuSeries,
-        seed: u64,
-        run: u64,
-        keep: bool,
     ) -> (Vec<EpochError>, Vec<(f64, f64, f64)>, KfStats) {
         let n = imu.len();
+        let reference = ctx.reference;
         let mut errors = Vec::with_capacity(n + 1);
-        let mut positions = Vec::with_capacity(if keep { n + 1 } else { 0 });
+        let mut positions = Vec::with_capacity(if ctx.keep { n + 1 } else { 0 });
         let mut end_sigma = vec![0.0; self.outages.len()];
         let summary = kf::run(
             &self.earth,
             cfg,
             &self.model,
-            &self.reference.states[0],
+            &reference.states[0],
             imu,
             fixes,
             &self.outages,
-            seed,
-            run,
+            ctx.seed,
+            ctx.run,
             |e| {
-                errors.push(epoch_error(
-                    &self.earth,
-                    &self.reference.states[e.k],
-                    e.state,
-                ));
-                if keep {
+                errors.push(epoch_error(&self.earth, &reference.states[e.k], e.state));
+                if ctx.keep {
                     positions.push((e.state.lat_rad, e.state.lon_rad, e.state.h_m));
                 }
                 for (i, &(_, k1)) in self.outages.iter().enumerate() {
@@ -255,6 +287,42 @@ impl Prepared {
         };
         (errors, positions, stats)
     }
+}
+
+/// What every method of one run shares.
+struct RunContext<'a> {
+    reference: &'a Reference,
+    gps: Option<(&'a kf::GpsConfig, &'a [kf::GpsFix])>,
+    seed: u64,
+    run: u64,
+    keep: bool,
+}
+
+/// FOS terms of every segment of every axis, as table rows (other methods report none).
+fn fos_rows(reports: &[Vec<SegmentReport>]) -> Vec<FosRow> {
+    let mut rows = Vec::new();
+    for (axis, segments) in Axis::ALL.into_iter().zip(reports) {
+        for (si, seg) in segments.iter().enumerate() {
+            if let SegmentDetail::Fos(rep) = &seg.detail {
+                for (ti, term) in rep.terms.iter().enumerate() {
+                    rows.push(FosRow {
+                        axis,
+                        segment: si,
+                        start: seg.start,
+                        len: seg.len,
+                        term: ti,
+                        freq_hz: term.freq_hz,
+                        amplitude: term.amplitude,
+                        phase_rad: term.phase_rad,
+                        mse_reduction: term.mse_reduction,
+                        synthesized: term.synthesized,
+                        stop: format!("{:?}", rep.stop),
+                    });
+                }
+            }
+        }
+    }
+    rows
 }
 
 /// One FOS term of one segment of one axis.
@@ -344,25 +412,6 @@ pub const TABLES: [&str; 6] = [
     "signals",
 ];
 
-/// Columns of `runs.parquet` that hold per-run metrics (for summaries).
-pub const RUN_METRICS: [&str; 15] = [
-    "max_horiz_err_m",
-    "mean_horiz_err_m",
-    "final_horiz_err_m",
-    "max_vert_err_m",
-    "final_vert_err_m",
-    "max_vel_err_mps",
-    "final_vel_err_mps",
-    "max_att_err_rad",
-    "final_att_err_rad",
-    "outage_avg_max_horiz_err_m",
-    "outage_avg_mean_horiz_err_m",
-    "outage_avg_final_horiz_err_m",
-    "improvement_max_horiz_pct",
-    "improvement_mean_horiz_pct",
-    "improvement_outage_avg_mean_horiz_pct",
-];
-
 /// Build the result tables of a batch of runs (rows ordered by run, then method).
 pub fn tables(p: &Prepared, seed: u64, outputs: &[RunOutput]) -> Vec<Table> {
     let name = &p.scenario.name;
@@ -375,10 +424,6 @@ pub fn tables(p: &Prepared, seed: u64, outputs: &[RunOutput]) -> Vec<Table> {
     let dt = 1.0 / p.scenario.sample_rate_hz;
     for out in outputs {
         let base = p.baseline.map(|b| &out.methods[b]);
-        let avg = |m: &MethodRun, f: fn(&NavMetrics) -> f64| -> Option<f64> {
-            (!m.outages.is_empty())
-                .then(|| m.outages.iter().map(f).sum::<f64>() / m.outages.len() as f64)
-        };
         for (mi, m) in out.methods.iter().enumerate() {
             let label = &p.methods[mi].label;
             let kind = &p.methods[mi].kind;
@@ -388,38 +433,21 @@ pub fn tables(p: &Prepared, seed: u64, outputs: &[RunOutput]) -> Vec<Table> {
             r.u64("seed", seed);
             r.str("method", label);
             r.str("kind", kind);
-            r.f("max_horiz_err_m", m.whole.horiz.max);
-            r.f("mean_horiz_err_m", m.whole.horiz.mean);
-            r.f("final_horiz_err_m", m.whole.horiz.last);
-            r.f("max_vert_err_m", m.whole.vert.max);
-            r.f("final_vert_err_m", m.whole.vert.last);
-            r.f("max_vel_err_mps", m.whole.vel.max);
-            r.f("final_vel_err_mps", m.whole.vel.last);
-            r.f("max_att_err_rad", m.whole.att.max);
-            r.f("final_att_err_rad", m.whole.att.last);
-            r.opt("outage_avg_max_horiz_err_m", avg(m, |x| x.horiz.max));
-            r.opt("outage_avg_mean_horiz_err_m", avg(m, |x| x.horiz.mean));
-            r.opt("outage_avg_final_horiz_err_m", avg(m, |x| x.horiz.last));
-            let imp = |f: &dyn Fn(&MethodRun) -> Option<f64>| {
-                base.and_then(|b| improvement_pct(f(b)?, f(m)?))
-            };
-            r.opt(
-                "improvement_max_horiz_pct",
-                imp(&|x: &MethodRun| Some(x.whole.horiz.max)),
-            );
-            r.opt(
-                "improvement_mean_horiz_pct",
-                imp(&|x: &MethodRun| Some(x.whole.horiz.mean)),
-            );
-            r.opt(
-                "improvement_outage_avg_mean_horiz_pct",
-                imp(&|x: &MethodRun| avg(x, |o| o.horiz.mean)),
-            );
-            for axis in Axis::ALL {
-                r.f(&format!("rmse_{}", axis.column()), m.rmse[axis.index()]);
+            r.str("compensate", p.methods[mi].compensate.name());
+            for metric in RUN_METRICS {
+                r.opt(metric.name, (metric.value)(m));
+            }
+            for metric in RUN_METRICS {
+                if let Some(col) = metric.improvement {
+                    let b = base.and_then(|b| (metric.value)(b));
+                    r.opt(
+                        col,
+                        b.zip((metric.value)(m))
+                            .and_then(|(b, x)| improvement_pct(b, x)),
+                    );
+                }
             }
             r.str("outage_mode", p.scenario.evaluation.outage_mode.name());
-            r.opt("kf_mean_nis", m.kf.as_ref().map(|k| k.mean_nis));
             r.end_row();
 
             for (oi, o) in m.outages.iter().enumerate() {
@@ -490,6 +518,9 @@ pub fn tables(p: &Prepared, seed: u64, outputs: &[RunOutput]) -> Vec<Table> {
                     t.f("vert_err_m", e.vert_m);
                     t.f("vel_err_mps", e.vel_mps);
                     t.f("att_err_rad", e.att_rad);
+                    t.f("roll_err_rad", e.roll_rad);
+                    t.f("pitch_err_rad", e.pitch_rad);
+                    t.f("heading_err_rad", e.heading_rad);
                     t.end_row();
                 }
                 for (oi, series) in s.outage_errors.iter().enumerate() {

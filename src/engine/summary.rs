@@ -4,7 +4,8 @@
 use std::fmt::Write as _;
 
 use super::metrics::{Distribution, win_rate};
-use super::runner::RUN_METRICS;
+use super::registry::{self, Group, RunMetric, summary_columns};
+use crate::denoise::Compensate;
 use crate::error::{Error, Result};
 use crate::io::{Column, Table};
 
@@ -57,7 +58,7 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
     }
     let mut rows = SummaryRows::default();
     for m in &methods {
-        for metric in RUN_METRICS {
+        for metric in summary_columns() {
             if let Some(d) = Distribution::of(&values(runs, m, metric, None)) {
                 rows.push(scenario, m, metric, &d);
             }
@@ -112,7 +113,8 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
         };
         let _ = writeln!(
             md,
-            "| {m} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
+            shown(runs, m),
             cell("max_horiz_err_m"),
             cell("mean_horiz_err_m"),
             cell("final_horiz_err_m"),
@@ -120,6 +122,8 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
             imp("improvement_mean_horiz_pct"),
         );
     }
+
+    signal_and_attitude(&mut md, runs, &methods);
 
     let mut pair = PairRows::default();
     if methods.len() > 1 {
@@ -208,6 +212,81 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
     // Pairwise rows share the long format: metric `win_rate_<metric>`, the opponent in `versus`.
     table.append(&pairs)?;
     Ok((table, md))
+}
+
+/// Three significant figures in the shown unit.
+fn sig(x: f64) -> String {
+    if !x.is_finite() {
+        return "–".into();
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let digits = (2 - x.abs().log10().floor() as i32).max(0) as usize;
+    format!("{x:.digits$}")
+}
+
+/// The method's label as tables show it: oracle methods are tagged.
+fn shown(runs: &Table, method: &str) -> String {
+    let tag = match (runs.column("method"), runs.column("compensate")) {
+        (Some(Column::Str(m)), Some(Column::Str(c))) => m
+            .iter()
+            .position(|x| x == method)
+            .and_then(|i| Compensate::ALL.into_iter().find(|k| k.name() == c[i]))
+            .map_or("", |k| k.tag()),
+        _ => "",
+    };
+    format!("{method}{tag}")
+}
+
+/// One cell: the median in the shown unit, with the median improvement over the baseline.
+fn metric_cell(runs: &Table, method: &str, m: &RunMetric) -> String {
+    let med = Distribution::of(&values(runs, method, m.name, None)).map(|d| d.median);
+    let imp = m
+        .improvement
+        .and_then(|c| Distribution::of(&values(runs, method, c, None)))
+        .map(|d| d.median);
+    match (med, imp) {
+        (None, _) => "–".into(),
+        (Some(v), None) => sig(v * m.unit.scale),
+        (Some(v), Some(i)) => {
+            // −0.4 rounds to "−0"; an improvement that rounds to nothing is shown as +0.
+            let r = if i.round() == 0.0 { 0.0 } else { i.round() };
+            format!("{} ({r:+.0} %)", sig(v * m.unit.scale))
+        }
+    }
+}
+
+/// The signal-RMSE and attitude tables of summary.md, from the metric registry.
+fn signal_and_attitude(md: &mut String, runs: &Table, methods: &[String]) {
+    for (group, title) in [
+        (
+            Group::Signal,
+            "Signal RMSE against the reference IMU: median over runs (median improvement over the baseline; negative = the method moves the signal away from the truth).",
+        ),
+        (
+            Group::Attitude,
+            "Roll, pitch and heading error: median over runs of the max and mean absolute error (median improvement over the baseline).",
+        ),
+    ] {
+        let metrics: Vec<&RunMetric> = registry::group(group).collect();
+        if !metrics.iter().any(|m| runs.column(m.name).is_some()) {
+            continue;
+        }
+        let _ = writeln!(md, "\n{title}\n");
+        let _ = write!(md, "| method |");
+        for m in &metrics {
+            let _ = write!(md, " {} ({}) |", m.label, m.unit.shown);
+        }
+        let _ = writeln!(md, "\n|---|{}", "---|".repeat(metrics.len()));
+        for method in methods {
+            let _ = write!(md, "| {} |", shown(runs, method));
+            for m in &metrics {
+                let _ = write!(md, " {} |", metric_cell(runs, method, m));
+            }
+            let _ = writeln!(md);
+        }
+    }
 }
 
 #[derive(Default)]

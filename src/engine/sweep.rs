@@ -110,8 +110,60 @@ pub struct SweepReport {
     pub markdown: String,
 }
 
-/// Run a sweep file; results go to `out` (one folder per scenario-level combination).
-pub fn sweep(path: &Path, out: &Path, jobs: Option<usize>) -> Result<SweepReport> {
+/// A base scenario a combination starts from: the sweep's own, or one value of
+/// a `param = "scenario"` axis (a file, or `{ file, set, name }`).
+#[derive(Debug, Clone)]
+struct Base {
+    name: String,
+    path: PathBuf,
+    table: toml::Table,
+}
+
+/// Variant label → (method label, its varied parameters as `k=v k=v`).
+type VariantMap = BTreeMap<String, (String, String)>;
+
+/// One scenario-level combination, fully built and validated before anything is written.
+struct Combo {
+    dir: PathBuf,
+    scenario_path: PathBuf,
+    body: String,
+    setting: String,
+    variant_of: VariantMap,
+    baseline: String,
+}
+
+/// Keys of a `[[method]]` table that a method-level vary sets outside `params`.
+fn method_key_path(param: &str) -> Option<&'static str> {
+    match param {
+        "segment_s" => Some("segmentation.segment_s"),
+        "compensate" => Some("compensate"),
+        _ => None,
+    }
+}
+
+fn read_toml(path: &Path) -> Result<toml::Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    toml::from_str(&text).map_err(|e| Error::Config {
+        file: path.to_path_buf(),
+        message: describe_toml_error(&text, &e),
+    })
+}
+
+fn label(m: &toml::Table) -> String {
+    m.get("label")
+        .and_then(|l| l.as_str())
+        .unwrap_or("")
+        .to_string()
+}
+
+fn methods_of(scen: &toml::Table) -> Vec<toml::Table> {
+    scen.get("method")
+        .and_then(|m| m.as_array())
+        .map(|a| a.iter().filter_map(|x| x.as_table().cloned()).collect())
+        .unwrap_or_default()
+}
+
+fn load_config(path: &Path) -> Result<SweepConfig> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let cfg: SweepConfig = toml::from_str(&text).map_err(|e| Error::Config {
         file: path.to_path_buf(),
@@ -129,93 +181,184 @@ pub fn sweep(path: &Path, out: &Path, jobs: Option<usize>) -> Result<SweepReport
                 "is empty",
             ));
         }
-    }
-    let base_path = path.parent().unwrap_or(Path::new(".")).join(&cfg.scenario);
-    let base_text = std::fs::read_to_string(&base_path).map_err(|e| Error::io(&base_path, e))?;
-    let base: toml::Table = toml::from_str(&base_text).map_err(|e| Error::Config {
-        file: base_path.clone(),
-        message: describe_toml_error(&base_text, &e),
-    })?;
-    let methods: Vec<toml::Table> = base
-        .get("method")
-        .and_then(|m| m.as_array())
-        .map(|a| a.iter().filter_map(|x| x.as_table().cloned()).collect())
-        .unwrap_or_default();
-    let label = |m: &toml::Table| {
-        m.get("label")
-            .and_then(|l| l.as_str())
-            .unwrap_or("")
-            .to_string()
-    };
-    for (i, v) in cfg.vary.iter().enumerate() {
-        if let Some(m) = &v.method
-            && !methods.iter().any(|t| &label(t) == m)
-        {
+        if v.param == "scenario" && v.method.is_some() {
             return Err(Error::invalid(
                 &ctx,
-                format!("vary[{i}].method"),
-                format!("the scenario has no method labelled `{m}`"),
+                format!("vary[{i}].param"),
+                "`scenario` is a scenario-level axis: remove `method`",
             ));
         }
     }
+    Ok(cfg)
+}
+
+/// One value of a `scenario` axis: a file name, or a table `{ file, set, name }`.
+fn base_of(v: &toml::Value, dir: &Path, ctx: &str, field: &str) -> Result<Base> {
+    let bad = |msg: &str| Error::invalid(ctx, field, msg.to_string());
+    let (file, set, name) = match v {
+        toml::Value::String(f) => (f.clone(), toml::Table::new(), None),
+        toml::Value::Table(t) => {
+            for k in t.keys() {
+                if !["file", "set", "name"].contains(&k.as_str()) {
+                    return Err(bad(&format!("unknown key `{k}`; expected file, set, name")));
+                }
+            }
+            let file = t
+                .get("file")
+                .and_then(|f| f.as_str())
+                .ok_or_else(|| bad("a table value needs `file = \"...\"`"))?;
+            let set = match t.get("set") {
+                None => toml::Table::new(),
+                Some(toml::Value::Table(s)) => s.clone(),
+                Some(_) => return Err(bad("`set` must be a table of dotted path = value")),
+            };
+            let name = t.get("name").and_then(|n| n.as_str()).map(str::to_string);
+            (file.to_string(), set, name)
+        }
+        _ => {
+            return Err(bad(
+                "values must be file names or { file, set, name } tables",
+            ));
+        }
+    };
+    let path = dir.join(&file);
+    let mut table = read_toml(&path)?;
+    for (k, x) in set {
+        set_path(&mut table, &k, x, ctx)?;
+    }
+    let name = name.unwrap_or_else(|| {
+        Path::new(&file)
+            .file_stem()
+            .map_or(file.clone(), |s| s.to_string_lossy().into_owned())
+    });
+    Ok(Base { name, path, table })
+}
+
+/// Every method vary must name a method that every base scenario has.
+fn check_labels(cfg: &SweepConfig, bases: &[Base], ctx: &str) -> Result<()> {
+    for (i, v) in cfg.vary.iter().enumerate() {
+        let Some(m) = &v.method else { continue };
+        for b in bases {
+            if !methods_of(&b.table).iter().any(|t| &label(t) == m) {
+                return Err(Error::invalid(
+                    ctx,
+                    format!("vary[{i}].method"),
+                    format!(
+                        "the scenario {} has no method labelled `{m}`",
+                        b.path.display()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The method entries of one combination: every variant of every varied method.
+fn variants(
+    cfg: &SweepConfig,
+    methods: &[toml::Table],
+    ctx: &str,
+) -> Result<(Vec<toml::Value>, VariantMap)> {
+    let mut new_methods = Vec::new();
+    let mut variant_of = BTreeMap::new();
+    for m in methods {
+        let ml = label(m);
+        let inner: Vec<&Vary> = cfg
+            .vary
+            .iter()
+            .filter(|v| v.method.as_deref() == Some(ml.as_str()))
+            .collect();
+        if inner.is_empty() {
+            variant_of.insert(ml.clone(), (ml.clone(), String::new()));
+            new_methods.push(toml::Value::Table(m.clone()));
+            continue;
+        }
+        for combo in product(&inner) {
+            let mut t = m.clone();
+            let mut parts = Vec::new();
+            for (v, x) in &combo {
+                parts.push(format!("{}={}", v.param, value_text(x)));
+                set_method_param(&mut t, v, x, ctx)?;
+            }
+            let vl = format!("{ml} {}", parts.join(" "));
+            t.insert("label".into(), toml::Value::String(vl.clone()));
+            variant_of.insert(vl, (ml.clone(), parts.join(" ")));
+            new_methods.push(toml::Value::Table(t));
+        }
+    }
+    Ok((new_methods, variant_of))
+}
+
+fn set_method_param(t: &mut toml::Table, v: &Vary, x: &toml::Value, ctx: &str) -> Result<()> {
+    if let Some(path) = method_key_path(&v.param) {
+        return set_path(t, path, x.clone(), ctx);
+    }
+    set_path(t, &format!("params.{}", v.param), x.clone(), ctx)?;
+    if v.scope == Scope::All
+        && let Some(axes) = t.get_mut("axes").and_then(|a| a.as_table_mut())
+    {
+        for (_, at) in axes.iter_mut() {
+            if let Some(at) = at.as_table_mut()
+                && at.contains_key(&v.param)
+            {
+                at.insert(v.param.clone(), x.clone());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Build and validate every combination's scenario (nothing is written yet).
+fn plan(cfg: &SweepConfig, path: &Path, out: &Path) -> Result<Vec<Combo>> {
+    let ctx = path.display().to_string();
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let default = Base {
+        name: "base".into(),
+        path: dir.join(&cfg.scenario),
+        table: read_toml(&dir.join(&cfg.scenario))?,
+    };
+    let mut choices = Vec::new();
+    for (i, v) in cfg.vary.iter().enumerate() {
+        if v.param == "scenario" {
+            if !choices.is_empty() {
+                return Err(Error::invalid(
+                    &ctx,
+                    format!("vary[{i}].param"),
+                    "only one `scenario` axis is allowed",
+                ));
+            }
+            for (j, x) in v.values.iter().enumerate() {
+                choices.push(base_of(x, dir, &ctx, &format!("vary[{i}].values[{j}]"))?);
+            }
+        }
+    }
+    let mut all = vec![default.clone()];
+    all.extend(choices.iter().cloned());
+    check_labels(cfg, &all, &ctx)?;
     let outer: Vec<&Vary> = cfg.vary.iter().filter(|v| v.method.is_none()).collect();
-    let mut rows = SweepRows::default();
-    let mut md = String::new();
-    let _ = writeln!(
-        md,
-        "# Sweep {}: {} runs per combination\n\n| setting | method | median max horiz. error (m) | median mean horiz. error (m) | median improvement max / mean (%) | win rate vs baseline (max / mean) |\n|---|---|---|---|---|---|",
-        path.display(),
-        cfg.runs
-    );
+    let mut combos = Vec::new();
     for (ci, combo) in product(&outer).into_iter().enumerate() {
-        let mut scen = base.clone();
+        let mut base = &default;
         let mut setting = Vec::new();
         for (v, x) in &combo {
+            if v.param == "scenario"
+                && let Some(j) = v.values.iter().position(|y| std::ptr::eq(y, *x))
+            {
+                base = &choices[j];
+            }
+        }
+        let mut scen = base.table.clone();
+        for (v, x) in &combo {
+            if v.param == "scenario" {
+                setting.push(format!("scenario={}", base.name));
+                continue;
+            }
             set_path(&mut scen, &v.param, (*x).clone(), &ctx)?;
             setting.push(format!("{}={}", v.param, value_text(x)));
         }
-        let mut new_methods = Vec::new();
-        let mut variant_of: BTreeMap<String, (String, String)> = BTreeMap::new();
-        for m in &methods {
-            let ml = label(m);
-            let inner: Vec<&Vary> = cfg
-                .vary
-                .iter()
-                .filter(|v| v.method.as_deref() == Some(ml.as_str()))
-                .collect();
-            if inner.is_empty() {
-                variant_of.insert(ml.clone(), (ml.clone(), String::new()));
-                new_methods.push(toml::Value::Table(m.clone()));
-                continue;
-            }
-            for combo in product(&inner) {
-                let mut t = m.clone();
-                let mut parts = Vec::new();
-                for (v, x) in &combo {
-                    parts.push(format!("{}={}", v.param, value_text(x)));
-                    if v.param == "segment_s" {
-                        set_path(&mut t, "segmentation.segment_s", (*x).clone(), &ctx)?;
-                        continue;
-                    }
-                    set_path(&mut t, &format!("params.{}", v.param), (*x).clone(), &ctx)?;
-                    if v.scope == Scope::All
-                        && let Some(axes) = t.get_mut("axes").and_then(|a| a.as_table_mut())
-                    {
-                        for (_, at) in axes.iter_mut() {
-                            if let Some(at) = at.as_table_mut()
-                                && at.contains_key(&v.param)
-                            {
-                                at.insert(v.param.clone(), (*x).clone());
-                            }
-                        }
-                    }
-                }
-                let vl = format!("{ml} {}", parts.join(" "));
-                t.insert("label".into(), toml::Value::String(vl.clone()));
-                variant_of.insert(vl, (ml.clone(), parts.join(" ")));
-                new_methods.push(toml::Value::Table(t));
-            }
-        }
+        let methods = methods_of(&scen);
+        let (new_methods, variant_of) = variants(cfg, &methods, &ctx)?;
         scen.insert("method".into(), toml::Value::Array(new_methods));
         // Series of every variant would be large and are not needed for a sweep.
         set_path(
@@ -224,114 +367,138 @@ pub fn sweep(path: &Path, out: &Path, jobs: Option<usize>) -> Result<SweepReport
             toml::Value::Array(Vec::new()),
             &ctx,
         )?;
+        let baseline = baseline_of(&scen, &methods);
         let dir = out.join(format!("combo-{ci:03}"));
-        let scen_path = dir.join("scenario.toml");
+        let scenario_path = dir.join("scenario.toml");
+        let setting = setting.join(" ");
         let body = format!(
             "# Generated by `insbench sweep {}` from {}; setting: {}\n{}",
             path.display(),
-            base_path.display(),
-            if setting.is_empty() {
-                "base".to_string()
-            } else {
-                setting.join(" ")
-            },
+            base.path.display(),
+            if setting.is_empty() { "base" } else { &setting },
             toml::to_string(&scen).map_err(|e| Error::Input(format!("sweep scenario: {e}")))?
         );
-        write_string(&scen_path, &body)?;
+        // Validate now, so a typo anywhere in the grid stops the sweep before it writes.
+        crate::scenario::Scenario::parse(&body, &scenario_path)?;
+        combos.push(Combo {
+            dir,
+            scenario_path,
+            body,
+            setting,
+            variant_of,
+            baseline,
+        });
+    }
+    Ok(combos)
+}
+
+fn baseline_of(scen: &toml::Table, methods: &[toml::Table]) -> String {
+    scen.get("evaluation")
+        .and_then(|e| e.get("baseline"))
+        .and_then(|b| b.as_str())
+        .map(str::to_string)
+        .or_else(|| {
+            methods
+                .iter()
+                .find(|m| m.get("kind").and_then(|k| k.as_str()) == Some("raw"))
+                .map(label)
+        })
+        .unwrap_or_default()
+}
+
+/// Run a sweep file; results go to `out` (one folder per scenario-level combination).
+pub fn sweep(path: &Path, out: &Path, jobs: Option<usize>) -> Result<SweepReport> {
+    let cfg = load_config(path)?;
+    let combos = plan(&cfg, path, out)?;
+    let mut rows = SweepRows::default();
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Sweep {}: {} runs per combination\n\n| setting | method | median max horiz. error (m) | median mean horiz. error (m) | median improvement max / mean (%) | win rate vs baseline (max / mean) |\n|---|---|---|---|---|---|",
+        path.display(),
+        cfg.runs
+    );
+    for (ci, c) in combos.iter().enumerate() {
+        write_string(&c.scenario_path, &c.body)?;
         let opts = RunOptions {
             runs: Some(cfg.runs),
             seed: cfg.seed,
             jobs,
-            out: Some(dir.clone()),
+            out: Some(c.dir.clone()),
             // A sweep always recomputes: its generated scenarios change with the sweep file.
             fresh: true,
             ..Default::default()
         };
-        run(&scen_path, &opts)?;
-        let summary = Table::read_parquet(&dir.join("summary.parquet"))?;
-        let get = |method: &str, metric: &str, stat: &str, versus: &str| -> Option<f64> {
-            let (
-                Some(Column::Str(m)),
-                Some(Column::Str(me)),
-                Some(Column::Str(vs)),
-                Some(Column::F64(v)),
-            ) = (
-                summary.column("method"),
-                summary.column("metric"),
-                summary.column("versus"),
-                summary.column(stat),
-            )
-            else {
-                return None;
-            };
-            (0..m.len())
-                .find(|&i| m[i] == method && me[i] == metric && vs[i] == versus)
-                .and_then(|i| v[i])
-        };
-        let baseline = scen
-            .get("evaluation")
-            .and_then(|e| e.get("baseline"))
-            .and_then(|b| b.as_str())
-            .map(str::to_string)
-            .or_else(|| {
-                methods
-                    .iter()
-                    .find(|m| m.get("kind").and_then(|k| k.as_str()) == Some("raw"))
-                    .map(label)
-            })
-            .unwrap_or_default();
-        for (vl, (ml, params)) in &variant_of {
-            let setting_s = if setting.is_empty() {
-                String::new()
-            } else {
-                setting.join(" ")
-            };
-            let r = SweepRow {
-                combo: ci as i64,
-                setting: setting_s.clone(),
-                method: ml.clone(),
-                variant: vl.clone(),
-                params: params.clone(),
-                med_max: get(vl, "max_horiz_err_m", "median", ""),
-                med_max_lo: get(vl, "max_horiz_err_m", "median_ci95_low", ""),
-                med_max_hi: get(vl, "max_horiz_err_m", "median_ci95_high", ""),
-                med_mean: get(vl, "mean_horiz_err_m", "median", ""),
-                med_mean_lo: get(vl, "mean_horiz_err_m", "median_ci95_low", ""),
-                med_mean_hi: get(vl, "mean_horiz_err_m", "median_ci95_high", ""),
-                imp_max: get(vl, "improvement_max_horiz_pct", "median", ""),
-                imp_mean: get(vl, "improvement_mean_horiz_pct", "median", ""),
-                win_max: get(vl, "win_rate_max_horiz_err_m", "win_rate", &baseline),
-                win_mean: get(vl, "win_rate_mean_horiz_err_m", "win_rate", &baseline),
-            };
-            let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.1}"));
-            let pct =
-                |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.0} %", v * 100.0));
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | {} | {} / {} | {} / {} |",
-                if setting_s.is_empty() {
-                    "base"
-                } else {
-                    &setting_s
-                },
-                vl,
-                f(r.med_max),
-                f(r.med_mean),
-                f(r.imp_max),
-                f(r.imp_mean),
-                pct(r.win_max),
-                pct(r.win_mean)
-            );
+        run(&c.scenario_path, &opts)?;
+        let summary = Table::read_parquet(&c.dir.join("summary.parquet"))?;
+        for (vl, (ml, params)) in &c.variant_of {
+            let r = sweep_row(&summary, ci, &c.setting, vl, ml, params, &c.baseline);
+            let _ = writeln!(md, "{}", r.markdown());
             rows.push(r);
         }
     }
     let table = rows.finish(cfg.runs);
     table.write_parquet(&out.join("sweep.parquet"))?;
     write_string(&out.join("sweep.md"), &md)?;
+    crate::report::map::Map::from_sweep(&table, &format!("Sweep {}", path.display()))
+        .render(&out.join("map"))?;
     Ok(SweepReport {
         table,
         markdown: md,
     })
+}
+
+/// A statistic of `method` / `metric` from a summary table (`versus` empty for distributions).
+fn summary_stat(
+    summary: &Table,
+    method: &str,
+    metric: &str,
+    stat: &str,
+    versus: &str,
+) -> Option<f64> {
+    let (Some(Column::Str(m)), Some(Column::Str(me)), Some(Column::Str(vs)), Some(Column::F64(v))) = (
+        summary.column("method"),
+        summary.column("metric"),
+        summary.column("versus"),
+        summary.column(stat),
+    ) else {
+        return None;
+    };
+    (0..m.len())
+        .find(|&i| m[i] == method && me[i] == metric && vs[i] == versus)
+        .and_then(|i| v[i])
+}
+
+fn sweep_row(
+    summary: &Table,
+    ci: usize,
+    setting: &str,
+    vl: &str,
+    ml: &str,
+    params: &str,
+    baseline: &str,
+) -> SweepRow {
+    let get =
+        |metric: &str, stat: &str, versus: &str| summary_stat(summary, vl, metric, stat, versus);
+    SweepRow {
+        combo: ci as i64,
+        setting: setting.to_string(),
+        method: ml.to_string(),
+        variant: vl.to_string(),
+        params: params.to_string(),
+        med_max: get("max_horiz_err_m", "median", ""),
+        med_max_lo: get("max_horiz_err_m", "median_ci95_low", ""),
+        med_max_hi: get("max_horiz_err_m", "median_ci95_high", ""),
+        med_mean: get("mean_horiz_err_m", "median", ""),
+        med_mean_lo: get("mean_horiz_err_m", "median_ci95_low", ""),
+        med_mean_hi: get("mean_horiz_err_m", "median_ci95_high", ""),
+        imp_max: get("improvement_max_horiz_pct", "median", ""),
+        imp_mean: get("improvement_mean_horiz_pct", "median", ""),
+        win_max: get("win_rate_max_horiz_err_m", "win_rate", baseline),
+        win_mean: get("win_rate_mean_horiz_err_m", "win_rate", baseline),
+        med_max_att: get("max_att_err_rad", "median", ""),
+        imp_rmse_gyro_z: get("improvement_rmse_gyro_z_pct", "median", ""),
+    }
 }
 
 struct SweepRow {
@@ -350,6 +517,30 @@ struct SweepRow {
     imp_mean: Option<f64>,
     win_max: Option<f64>,
     win_mean: Option<f64>,
+    med_max_att: Option<f64>,
+    imp_rmse_gyro_z: Option<f64>,
+}
+
+impl SweepRow {
+    fn markdown(&self) -> String {
+        let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.1}"));
+        let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.0} %", v * 100.0));
+        format!(
+            "| {} | {} | {} | {} | {} / {} | {} / {} |",
+            if self.setting.is_empty() {
+                "base"
+            } else {
+                &self.setting
+            },
+            self.variant,
+            f(self.med_max),
+            f(self.med_mean),
+            f(self.imp_max),
+            f(self.imp_mean),
+            pct(self.win_max),
+            pct(self.win_mean)
+        )
+    }
 }
 
 /// Reads one metric of a sweep row.
@@ -384,7 +575,7 @@ impl SweepRows {
             Column::Str(r.iter().map(|x| x.params.clone()).collect()),
         );
         t.push("runs", Column::I64(vec![runs as i64; r.len()]));
-        let cols: [(&str, Getter); 10] = [
+        let cols: [(&str, Getter); 12] = [
             ("median_max_horiz_err_m", |x| x.med_max),
             ("median_max_horiz_err_ci95_low_m", |x| x.med_max_lo),
             ("median_max_horiz_err_ci95_high_m", |x| x.med_max_hi),
@@ -395,6 +586,8 @@ impl SweepRows {
             ("median_improvement_mean_horiz_pct", |x| x.imp_mean),
             ("win_rate_vs_baseline_max_horiz", |x| x.win_max),
             ("win_rate_vs_baseline_mean_horiz", |x| x.win_mean),
+            ("median_max_att_err_rad", |x| x.med_max_att),
+            ("median_improvement_rmse_gyro_z_pct", |x| x.imp_rmse_gyro_z),
         ];
         for (name, f) in cols {
             t.push(name, Column::F64(r.iter().map(f).collect()));

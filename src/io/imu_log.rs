@@ -277,7 +277,7 @@ pub fn denoise_log(
         .method(method)?
         .build(&cfg.source.display().to_string())?;
     let (imu, mut table) = read_log(cfg, input)?;
-    let (out, _) = m.apply(&imu)?;
+    let (out, _) = m.apply(&imu, None)?;
     for axis in Axis::ALL {
         let name = cfg.column_name(axis);
         let s = cfg.scale(axis);

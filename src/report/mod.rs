@@ -8,6 +8,7 @@ mod allan;
 mod data;
 mod errors;
 pub mod html;
+pub mod map;
 mod montecarlo;
 pub mod psd;
 mod signals;

@@ -349,6 +349,10 @@ pub struct ImuErrorConfig {
     /// Overrides for the z accelerometer only.
     #[serde(default)]
     pub acc_z: Option<AccSpec>,
+    /// Factor on every axis's white-noise density (ARW and VRW) after all
+    /// layers (default 1): the white-noise level the paper does not give.
+    #[serde(default)]
+    pub white_noise_scale: Option<f64>,
 }
 
 impl ImuErrorConfig {
@@ -411,6 +415,12 @@ impl ImuErrorConfig {
             layer.overlay(triad);
             layer.overlay(&own);
             axes[axis.index()] = finish(&layer, c, context, triad_name, axis)?;
+        }
+        if let Some(k) = self.white_noise_scale {
+            check(k, Rule::NonNeg, context, "imu.white_noise_scale")?;
+            for a in &mut axes {
+                a.white_density *= k;
+            }
         }
         Ok(ErrorModel {
             profile: name.to_string(),

@@ -8,6 +8,8 @@
 //! from the velocities by the mechanization's own trapezoid recursion and the
 //! IMU from the exact inverse step ([`crate::nav::inverse_step`]).
 
+pub mod random;
+
 use nalgebra::Vector3;
 use serde::Deserialize;
 
@@ -146,6 +148,9 @@ pub struct MotionConfig {
     /// dr/dt, roll rate.
     #[serde(default)]
     pub roll_rate: Vec<Manoeuvre>,
+    /// A seeded random trajectory instead of hand-written manoeuvres.
+    #[serde(default)]
+    pub random: Option<random::RandomMotion>,
 }
 
 /// The four motion channels, in [`MotionConfig`] field order.
@@ -204,6 +209,13 @@ impl MotionConfig {
     /// Every manoeuvre must lie inside [0, `duration_s`] and its frequency at
     /// or below the Nyquist frequency `sample_rate_hz`/2.
     pub fn validate(&self, ctx: &str, duration_s: f64, sample_rate_hz: f64) -> Result<()> {
+        if self.random.is_some() && Channel::ALL.iter().any(|&c| !self.channel(c).is_empty()) {
+            return Err(Error::invalid(
+                ctx,
+                "motion.random",
+                "cannot be combined with hand-written [[motion.<channel>]] manoeuvres",
+            ));
+        }
         for c in Channel::ALL {
             for (i, m) in self.channel(c).iter().enumerate() {
                 m.validate(ctx, c, i, duration_s, sample_rate_hz)?;
@@ -488,15 +500,41 @@ pub struct Reference {
 /// channels; v^l = speed·[sin A cos p, cos A cos p, sin p] (no side slip);
 /// positions follow by [`nav::position_step`]; the IMU by [`nav::inverse`].
 pub fn reference(scenario: &crate::scenario::Scenario) -> Result<Reference> {
+    reference_of(scenario, &motion_for(scenario, 0))
+}
+
+/// The manoeuvres of run `run`: the scenario's own, or those drawn by its
+/// `[motion.random]` table for that run.
+pub fn motion_for(
+    scenario: &crate::scenario::Scenario,
+    run: u64,
+) -> std::borrow::Cow<'_, MotionConfig> {
+    match &scenario.motion.random {
+        None => std::borrow::Cow::Borrowed(&scenario.motion),
+        Some(r) => std::borrow::Cow::Owned(r.generate(
+            r.seed_or(scenario.seed),
+            run,
+            scenario.duration_s,
+            scenario.initial.speed_mps,
+        )),
+    }
+}
+
+/// Build the reference trajectory and IMU of a scenario flown with `motion`
+/// (validated here like hand-written manoeuvres).
+pub fn reference_of(
+    scenario: &crate::scenario::Scenario,
+    motion: &MotionConfig,
+) -> Result<Reference> {
     let ctx = scenario.context();
     let ini = &scenario.initial;
     ini.validate(&ctx)?;
     let fs = scenario.sample_rate_hz;
-    scenario.motion.validate(&ctx, scenario.duration_s, fs)?;
+    motion.validate(&ctx, scenario.duration_s, fs)?;
     let earth = scenario.earth();
     let n = scenario.n_samples();
     let dt = 1.0 / fs;
-    let sig = Channel::ALL.map(|c| ChannelSignal::new(&scenario.motion, c));
+    let sig = Channel::ALL.map(|c| ChannelSignal::new(motion, c));
     let mut speed = Sum::new(ini.speed_mps);
     let mut az = Sum::new(ini.azimuth_deg.to_radians());
     let mut pitch = Sum::new(ini.pitch_deg.to_radians());
