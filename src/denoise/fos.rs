@@ -7,11 +7,38 @@
 //! range. Correlations with y come from one zero-padded real FFT of length
 //! L = N·R; candidate cross-products from the closed forms of DESIGN §7.
 
+/// Define `fn` so that, on x86-64 CPUs with AVX2, its body runs compiled for
+/// AVX2 (docs/fos-fast-path.md): the same IEEE operations element by element,
+/// so the same bits, on twice the SIMD lanes. FMA is not enabled, so no
+/// multiply-add is fused and rounding is unchanged.
+macro_rules! simd_fn {
+    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
+        $(#[$m])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[inline(always)]
+            fn body($($arg: $ty),*) $(-> $ret)? $body
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    body($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU supports AVX2, checked just above.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            body($($arg),*)
+        }
+    };
+}
+
 mod search;
 mod tables;
 
+use std::collections::HashMap;
 use std::fmt;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use serde::Deserialize;
 
@@ -234,11 +261,20 @@ pub struct FosFit {
     pub synthesized: Vec<f64>,
 }
 
+/// Cross-product columns of one candidate set, one slot per function.
+type CrossSlots = Arc<[OnceLock<Box<[f64]>>]>;
+
+/// Most (N, fs) candidate sets whose cross products are kept.
+const MAX_CROSS_SETS: usize = 8;
+
 /// FOS de-noiser: validated parameters plus a cache of FFT plans and tables.
 #[derive(Clone)]
 pub struct Fos {
     params: FosParams,
     cache: Arc<TableCache>,
+    /// Cross-product columns of the band candidates per (N, fs bits): the same
+    /// for every segment of one length, like the tables (docs/fos-fast-path.md).
+    cross: Arc<Mutex<HashMap<(usize, u64), CrossSlots>>>,
 }
 
 impl fmt::Debug for Fos {
@@ -271,6 +307,133 @@ fn for_grid(k: usize, l: usize, len: usize, mut f: impl FnMut(usize, usize)) {
     }
 }
 
+/// p_m(n) = cos or sin(2πk_m n/L) for every member m and n < len, row after row.
+fn sampled_rows(s: &Search<'_>, t: &tables::Tables, len: usize) -> Vec<f64> {
+    let mut rows = vec![0.0; s.members.len() * len];
+    let mut m = 0;
+    let mut chunks = rows.chunks_exact_mut(len);
+    while m < s.members.len() {
+        let mem = &s.members[m];
+        let k = s.cands[mem.cand].k;
+        let row = chunks.next().unwrap_or_default();
+        // A cos member directly followed by the sin of the same frequency (a
+        // pair) shares one walk over the table index.
+        if !mem.sin
+            && s.members
+                .get(m + 1)
+                .is_some_and(|n| n.cand == mem.cand && n.sin)
+        {
+            let row2 = chunks.next().unwrap_or_default();
+            sample_pair(k, t, row, row2);
+            m += 2;
+        } else {
+            let tab = if mem.sin { &t.sin } else { &t.cos };
+            sample_one(k, t.l, tab, row);
+            m += 1;
+        }
+    }
+    rows
+}
+
+/// `row(n) = tab[(k n) mod L]`.
+fn sample_one(k: usize, l: usize, tab: &[f64], row: &mut [f64]) {
+    for_grid(k, l, row.len(), |i, j| row[i] = tab[j]);
+}
+
+/// `rc(n) = cos`, `rs(n) = sin` of 2πkn/L from the tables.
+fn sample_pair(k: usize, t: &tables::Tables, rc: &mut [f64], rs: &mut [f64]) {
+    let n = rc.len();
+    let rs = &mut rs[..n];
+    for_grid(k, t.l, n, |i, j| {
+        rc[i] = t.cos[j];
+        rs[i] = t.sin[j];
+    });
+}
+
+/// Σ_n r(n)·p_m(n) for every row m of `rows`, each summed in n order from 0.0
+/// (as a single loop would), eight rows at a time so that the additions of
+/// different rows overlap instead of waiting on one another.
+fn dots(r: &[f64], rows: &[f64], len: usize) -> Vec<f64> {
+    const B: usize = 8;
+    let n_rows = rows.len() / len.max(1);
+    let mut out = vec![0.0; n_rows];
+    for (blk, o) in rows.chunks(B * len).zip(out.chunks_mut(B)) {
+        dots_block(&r[..len], blk, len, o);
+    }
+    out
+}
+
+simd_fn! {
+    /// [`dots`] for up to eight rows.
+    fn dots_block(r: &[f64], blk: &[f64], len: usize, out: &mut [f64]) {
+        let mut acc = [0.0f64; 8];
+        if blk.len() == 8 * len {
+            let rs: [&[f64]; 8] = std::array::from_fn(|c| &blk[c * len..(c + 1) * len]);
+            for (i, &ri) in r.iter().enumerate() {
+                for (a, row) in acc.iter_mut().zip(&rs) {
+                    *a += ri * row[i];
+                }
+            }
+        } else {
+            for (a, row) in acc.iter_mut().zip(blk.chunks_exact(len)) {
+                for (ri, p) in r.iter().zip(row) {
+                    *a += ri * p;
+                }
+            }
+        }
+        let n = out.len();
+        out.copy_from_slice(&acc[..n]);
+    }
+}
+
+simd_fn! {
+    /// `resid(n) −= Σ_m a_m p_m(n)`, members subtracted in order per sample.
+    fn subtract_model(resid: &mut [f64], rows: &[f64], a: &[f64]) {
+        let n = resid.len();
+        for (row, am) in rows.chunks_exact(n).zip(a) {
+            for (r, p) in resid.iter_mut().zip(row) {
+                *r -= am * p;
+            }
+        }
+    }
+}
+
+/// `out(n) += a_c cos(2πkn/L) + a_s sin(2πkn/L)`, with the sampled rows of the
+/// members where the model has them and the tables otherwise.
+fn synthesize(
+    out: &mut [f64],
+    ac: f64,
+    as_: f64,
+    rows: [Option<&[f64]>; 2],
+    k: usize,
+    t: &tables::Tables,
+) {
+    let n = out.len();
+    let sample = |tab: &[f64]| {
+        let mut v = vec![0.0; n];
+        for_grid(k, t.l, n, |i, j| v[i] = tab[j]);
+        v
+    };
+    let (tc, ts);
+    let c = match rows[0] {
+        Some(r) => r,
+        None => {
+            tc = sample(&t.cos);
+            &tc
+        }
+    };
+    let s = match rows[1] {
+        Some(r) => r,
+        None => {
+            ts = sample(&t.sin);
+            &ts
+        }
+    };
+    for ((o, c), s) in out.iter_mut().zip(&c[..n]).zip(&s[..n]) {
+        *o += ac * c + as_ * s;
+    }
+}
+
 impl Fos {
     /// Build from validated parameters.
     pub fn new(params: FosParams, context: &str) -> Result<Self> {
@@ -278,6 +441,7 @@ impl Fos {
         Ok(Fos {
             params,
             cache: Arc::new(TableCache::default()),
+            cross: Arc::default(),
         })
     }
 
@@ -328,6 +492,25 @@ impl Fos {
         out
     }
 
+    /// Shared cross-product slots for the candidates up to the band's top
+    /// (a prefix, as candidates ascend): at most 2·(band size + 1) columns.
+    fn cross_slots(&self, n: usize, fs: f64, cands: &[Cand], l: usize) -> CrossSlots {
+        let (_, bhi) = grid_range(self.params.band_hz, l, fs);
+        let prefix = cands.iter().take_while(|c| c.k <= bhi).count();
+        // A poisoned lock only means another thread panicked mid-insert of
+        // write-once slots: the map is still consistent.
+        let mut map = self.cross.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(s) = map.get(&(n, fs.to_bits())) {
+            return Arc::clone(s);
+        }
+        if map.len() >= MAX_CROSS_SETS {
+            map.clear();
+        }
+        let slots: CrossSlots = (0..2 * prefix).map(|_| OnceLock::new()).collect();
+        map.insert((n, fs.to_bits()), Arc::clone(&slots));
+        slots
+    }
+
     /// Fit one segment and synthesise the de-noised segment.
     pub fn fit(&self, y: &[f64], fs_hz: f64) -> Result<FosFit> {
         if !(fs_hz.is_finite() && fs_hz > 0.0) {
@@ -367,16 +550,16 @@ impl Fos {
 
         // Correlations with y for every grid frequency from one zero-padded FFT:
         // Y_k = Σ y_n e^{−i2πkn/L}, so Σ y cos = Re Y_k and Σ y sin = −Im Y_k.
+        // The FFT uses its input as scratch, so the scaled segment is kept apart.
+        let ys: Vec<f64> = y.iter().map(|v| v / scale).collect();
         let mut buf = vec![0.0; l];
-        for (b, v) in buf.iter_mut().zip(y) {
-            *b = v / scale;
-        }
+        buf[..n].copy_from_slice(&ys);
         let mut spec = t.fft.make_output_vec();
         t.fft
             .process(&mut buf, &mut spec)
             .map_err(|e| Error::Input(format!("FOS: FFT failed: {e}")))?;
         let nf = n as f64;
-        let mean_square = y.iter().map(|v| (v / scale).powi(2)).sum::<f64>() / nf;
+        let mean_square = ys.iter().map(|v| v * v).sum::<f64>() / nf;
         let mean = spec[0].re / nf;
         let variance = (mean_square - mean * mean).max(0.0);
 
@@ -384,7 +567,8 @@ impl Fos {
         let ycos = cands.iter().map(|c| spec[c.k].re / nf).collect();
         let ysin = cands.iter().map(|c| -spec[c.k].im / nf).collect();
         let n_cands = cands.iter().filter(|c| c.selectable).count();
-        let mut s = Search::new(&t, cands, ycos, ysin, p.collinearity_floor);
+        let shared = self.cross_slots(n, fs_hz, &cands, l);
+        let mut s = Search::new(&t, cands, ycos, ysin, p.collinearity_floor, shared);
         let cfg = RunCfg {
             n,
             mean_square,
@@ -402,26 +586,16 @@ impl Fos {
         let out = s.run(&cfg);
 
         let mut a = s.coefficients();
+        // The members sampled on the segment, one row of N per member.
+        let rows = sampled_rows(&s, &t, n);
         // One step of iterative refinement with the sampled residual (corrected
         // semi-normal equations, Björck 1987, BIT 27:534): FOS works on the
         // normal equations, whose rounding error grows with cond(A)², while the
         // refined weights are as accurate as a QR least-squares fit. Cost O(N·M).
         if !a.is_empty() {
-            let mut resid: Vec<f64> = y.iter().map(|v| v / scale).collect();
-            for (m, am) in s.members.iter().zip(&a) {
-                let tab = if m.sin { &t.sin } else { &t.cos };
-                for_grid(s.cands[m.cand].k, l, n, |i, j| resid[i] -= am * tab[j]);
-            }
-            let b: Vec<f64> = s
-                .members
-                .iter()
-                .map(|m| {
-                    let tab = if m.sin { &t.sin } else { &t.cos };
-                    let mut acc = 0.0;
-                    for_grid(s.cands[m.cand].k, l, n, |i, j| acc += resid[i] * tab[j]);
-                    acc / nf
-                })
-                .collect();
+            let mut resid = ys;
+            subtract_model(&mut resid, &rows, &a);
+            let b: Vec<f64> = dots(&resid, &rows, n).into_iter().map(|v| v / nf).collect();
             for (a, d) in a.iter_mut().zip(s.solve(&b)) {
                 *a += d;
             }
@@ -432,12 +606,16 @@ impl Fos {
         let mut mi = 0;
         for g in &out.groups {
             let (mut ac, mut as_, mut q) = (0.0, 0.0, 0.0);
+            let (mut rc, mut rs) = (None, None);
             for _ in 0..g.n_members() {
                 let m = &s.members[mi];
+                let row = &rows[mi * n..(mi + 1) * n];
                 if m.sin {
                     as_ = a[mi] * scale;
+                    rs = Some(row);
                 } else {
                     ac = a[mi] * scale;
+                    rc = Some(row);
                 }
                 q += m.q();
                 mi += 1;
@@ -445,9 +623,7 @@ impl Fos {
             let k = s.cands[g.cand].k;
             let synth = k >= slo && k <= shi;
             if synth {
-                for_grid(k, l, n, |i, j| {
-                    synthesized[i] += ac * t.cos[j] + as_ * t.sin[j]
-                });
+                synthesize(&mut synthesized, ac, as_, [rc, rs], k, &t);
             }
             // a_c cos x + a_s sin x = A cos(x + φ), A = hypot, φ = atan2(−a_s, a_c);
             // the constant keeps its sign as the amplitude.

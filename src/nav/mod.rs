@@ -201,8 +201,14 @@ pub fn mechanize_each(
     let dt = imu.dt();
     let mut s = *init;
     f(0, &s);
-    for k in 0..imu.len() {
-        s = step(earth, &s, imu.gyro(k), imu.acc(k), dt);
+    // Six equal-length slices up front: the loop then reads samples without
+    // indexing the axis array or checking bounds per epoch.
+    let n = imu.len();
+    let [gx, gy, gz, ax, ay, az] = &imu.axes;
+    let (gx, gy, gz) = (&gx[..n], &gy[..n], &gz[..n]);
+    let (ax, ay, az) = (&ax[..n], &ay[..n], &az[..n]);
+    for k in 0..n {
+        s = step(earth, &s, [gx[k], gy[k], gz[k]], [ax[k], ay[k], az[k]], dt);
         f(k + 1, &s);
     }
 }

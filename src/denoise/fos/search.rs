@@ -7,6 +7,8 @@
 //! residuals D(m,m), C(m) and, per frequency, the cos–sin cross term
 //! D(s, c): a selection step costs O(K·M), the search O(K·M²).
 
+use std::sync::{Arc, OnceLock};
+
 use super::tables::Tables;
 
 /// One candidate frequency on the grid.
@@ -76,7 +78,21 @@ pub(crate) struct Search<'a> {
     p2s: Vec<f64>,
     floor: f64,
     resid: Resid,
-    snaps: Vec<Resid>,
+    /// Residuals saved when the model had `.0` members, restored by [`Search::truncate`]:
+    /// iterative passes only ever rewind to the end of the fixed terms, so one
+    /// copy replaces a snapshot per added function.
+    saved: Option<(usize, Resid)>,
+    /// Raw cross products mean(p_m p_f) for all m (cos half, then sin half) per
+    /// function f at index 2f + sin: pure in f, and iterative passes re-add the
+    /// same few functions many times.
+    cross: Vec<Option<Box<[f64]>>>,
+    /// The same columns shared by every segment of this length and rate, for
+    /// the first candidates (the band, where the picks are); slot 2f + sin.
+    shared: Arc<[OnceLock<Box<[f64]>>]>,
+    /// Column buffers of removed members, reused by later ones.
+    spare: Vec<Vec<f64>>,
+    /// Scratch for the Q of every candidate in [`Search::best`].
+    qbuf: Vec<f64>,
     /// Selected functions in order.
     pub members: Vec<Member>,
 }
@@ -96,6 +112,7 @@ impl<'a> Search<'a> {
         ycos: Vec<f64>,
         ysin: Vec<f64>,
         floor: f64,
+        shared: Arc<[OnceLock<Box<[f64]>>]>,
     ) -> Self {
         let l = t.l as isize;
         let mut dd_c = Vec::with_capacity(cands.len());
@@ -130,7 +147,11 @@ impl<'a> Search<'a> {
                 cc_s: ysin,
                 cs,
             },
-            snaps: Vec::new(),
+            saved: None,
+            cross: vec![None; 2 * cands.len()],
+            shared,
+            spare: Vec::new(),
+            qbuf: vec![0.0; cands.len()],
             cands,
             members: Vec::new(),
         }
@@ -222,6 +243,8 @@ impl<'a> Search<'a> {
 
     /// Mean of p_m·p_f for all candidate cos and sin functions m against f.
     fn cross_into(&self, f: usize, f_sin: bool, xc: &mut [f64], xs: &mut [f64]) {
+        let k = self.cands.len();
+        let (xc, xs) = (&mut xc[..k], &mut xs[..k]);
         let t = self.t;
         let l = t.l as isize;
         let kf = self.cands[f].k as isize;
@@ -248,6 +271,37 @@ impl<'a> Search<'a> {
         }
     }
 
+    /// The cached raw cross products of function (f, f_sin), computed on first use.
+    fn cross_of(&mut self, f: usize, f_sin: bool) -> &[f64] {
+        let key = 2 * f + usize::from(f_sin);
+        let k = self.cands.len();
+        if key < self.shared.len() {
+            let slot = &self.shared[key];
+            if slot.get().is_none() {
+                let mut x = vec![0.0; 2 * k];
+                let (xc, xs) = x.split_at_mut(k);
+                self.cross_into(f, f_sin, xc, xs);
+                // Another thread may have filled it meanwhile, with the same values.
+                let _ = slot.set(x.into_boxed_slice());
+            }
+            return slot.get().map_or(&[], |b| &b[..]);
+        }
+        if self.cross[key].is_none() {
+            let mut x = vec![0.0; 2 * k];
+            let (xc, xs) = x.split_at_mut(k);
+            self.cross_into(f, f_sin, xc, xs);
+            self.cross[key] = Some(x.into_boxed_slice());
+        }
+        self.cross[key].as_deref().unwrap_or(&[])
+    }
+
+    /// A zeroed-or-reused buffer of length `k` (its contents are overwritten).
+    fn take_buf(&mut self, k: usize) -> Vec<f64> {
+        let mut v = self.spare.pop().unwrap_or_default();
+        v.resize(k, 0.0);
+        v
+    }
+
     /// Append one function (eqs. 10, 11, 16) and update the residuals.
     fn add_member(&mut self, f: usize, f_sin: bool) {
         let k = self.cands.len();
@@ -266,33 +320,17 @@ impl<'a> Search<'a> {
             .iter()
             .map(|m| (if f_sin { m.cols[f] } else { m.colc[f] }) / m.d)
             .collect();
-        let mut colc = vec![0.0; k];
-        let mut cols = vec![0.0; k];
-        self.cross_into(f, f_sin, &mut colc, &mut cols);
-        // D(m, r) = mean(p_m p_r) − Σ_{i<r} α_{ri} D(m, i)   (eq. 10)
+        let mut colc = self.take_buf(k);
+        let mut cols = self.take_buf(k);
+        let x = self.cross_of(f, f_sin);
+        colc.copy_from_slice(&x[..k]);
+        cols.copy_from_slice(&x[k..2 * k]);
+        // D(m, r) = mean(p_m p_r) − Σ_{i<r} α_{ri} D(m, i)   (eq. 10); per element
+        // the members are subtracted in order, as the rounding of main expects.
         for (a, mem) in alpha.iter().zip(&self.members) {
-            for (x, y) in colc.iter_mut().zip(&mem.colc) {
-                *x -= a * y;
-            }
-            for (x, y) in cols.iter_mut().zip(&mem.cols) {
-                *x -= a * y;
-            }
+            sub_scaled(&mut colc, &mut cols, *a, &mem.colc, &mem.cols);
         }
-        self.snaps.push(self.resid.clone());
-        let r = &mut self.resid;
-        let inv = 1.0 / d;
-        // Equal-length slices let the compiler drop the bounds checks.
-        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
-        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
-        let (colc_k, cols_k) = (&colc[..k], &cols[..k]);
-        for m in 0..k {
-            let (dc, ds) = (colc_k[m] * inv, cols_k[m]);
-            dd_c[m] -= dc * colc_k[m];
-            cc_c[m] -= dc * c;
-            dd_s[m] -= ds * ds * inv;
-            cc_s[m] -= ds * c * inv;
-            cs[m] -= ds * dc;
-        }
+        update_resid(&mut self.resid, &colc, &cols, d, c);
         self.members.push(Member {
             cand: f,
             sin: f_sin,
@@ -304,14 +342,29 @@ impl<'a> Search<'a> {
         });
     }
 
-    /// Drop every function from index `p` on, restoring the residuals.
+    /// Save the residuals of the current model, the point [`Search::truncate`] returns to.
+    pub fn checkpoint(&mut self) {
+        self.saved = Some((self.members.len(), self.resid.clone()));
+    }
+
+    /// Drop every function from index `p` on, restoring the residuals; `p`
+    /// must be the checkpoint (the only point iterative passes rewind to).
     pub fn truncate(&mut self, p: usize) {
         if p >= self.members.len() {
             return;
         }
-        self.resid = self.snaps[p].clone();
-        self.snaps.truncate(p);
-        self.members.truncate(p);
+        let Some((sp, r)) = &self.saved else {
+            panic!("FOS search: truncate without a checkpoint");
+        };
+        assert_eq!(
+            *sp, p,
+            "FOS search: truncate to a point other than the checkpoint"
+        );
+        self.resid.clone_from(r);
+        for m in self.members.drain(p..) {
+            self.spare.push(m.colc);
+            self.spare.push(m.cols);
+        }
     }
 
     /// Weights a_m of the original expansion (eqs. 18–19), one per member.
@@ -432,19 +485,21 @@ const REPLACE_MARGIN: f64 = 1e-12;
 
 impl Search<'_> {
     /// Best selectable candidate not in `taken`; ties go to the lowest index.
-    fn best(&self, taken: &[bool]) -> Option<(usize, PairEval)> {
-        let mut best: Option<(usize, PairEval)> = None;
-        for (i, (c, &t)) in self.cands.iter().zip(taken).enumerate() {
-            if t || !c.selectable {
+    fn best(&mut self, taken: &[bool]) -> Option<(usize, PairEval)> {
+        let mut q = std::mem::take(&mut self.qbuf);
+        pair_q_all(&self.resid, &self.p2c, &self.p2s, self.floor, &mut q);
+        let mut best: Option<(usize, f64)> = None;
+        for (i, ((c, &t), &qi)) in self.cands.iter().zip(taken).zip(&q).enumerate() {
+            if t || !c.selectable || qi == f64::NEG_INFINITY {
                 continue;
             }
-            if let Some(e) = self.eval(i)
-                && best.is_none_or(|(_, b)| e.q > b.q)
-            {
-                best = Some((i, e));
+            if best.is_none_or(|(_, b)| qi > b) {
+                best = Some((i, qi));
             }
         }
-        best
+        self.qbuf = q;
+        // The winner's use flags (and the same Q, by the same operations).
+        best.and_then(|(i, _)| self.eval(i).map(|e| (i, e)))
     }
 
     /// MSE of the current model (eq. 20), never below zero.
@@ -466,6 +521,9 @@ impl Search<'_> {
         } else {
             0
         };
+        if cfg.passes > 0 {
+            self.checkpoint();
+        }
         let stop = loop {
             if groups.len() - fixed >= cfg.max_terms {
                 break Stop::MaxTerms;
@@ -565,6 +623,72 @@ impl Search<'_> {
             replacements,
             dropped,
             passes_run,
+        }
+    }
+}
+
+simd_fn! {
+    /// `xc −= a·yc`, `xs −= a·ys` elementwise (one step of eq. 10 for a cos and a sin column).
+    fn sub_scaled(xc: &mut [f64], xs: &mut [f64], a: f64, yc: &[f64], ys: &[f64]) {
+        let k = xc.len();
+        let (xs, yc, ys) = (&mut xs[..k], &yc[..k], &ys[..k]);
+        for m in 0..k {
+            xc[m] -= a * yc[m];
+            xs[m] -= a * ys[m];
+        }
+    }
+}
+
+simd_fn! {
+    /// Residual updates for a new function with columns `colc`, `cols`, D = `d`, C = `c`.
+    fn update_resid(r: &mut Resid, colc: &[f64], cols: &[f64], d: f64, c: f64) {
+        let k = colc.len();
+        let inv = 1.0 / d;
+        // Equal-length slices let the compiler drop the bounds checks.
+        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
+        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
+        let cols = &cols[..k];
+        for m in 0..k {
+            let (dc, ds) = (colc[m] * inv, cols[m]);
+            dd_c[m] -= dc * colc[m];
+            cc_c[m] -= dc * c;
+            dd_s[m] -= ds * ds * inv;
+            cc_s[m] -= ds * c * inv;
+            cs[m] -= ds * dc;
+        }
+    }
+}
+
+simd_fn! {
+    /// [`Search::eval`]'s Q for every candidate at once, −∞ where neither function
+    /// is usable: branch-free, so the divisions vectorize, with the same operations
+    /// per candidate (hence the same bits). A candidate without sin has p2s = 0,
+    /// which the guard refuses, so `has_sin` needs no test.
+    fn pair_q_all(r: &Resid, p2c: &[f64], p2s: &[f64], floor: f64, q: &mut [f64]) {
+        let k = q.len();
+        let (ddc, ccc, dds, ccs, cs) = (
+            &r.dd_c[..k],
+            &r.cc_c[..k],
+            &r.dd_s[..k],
+            &r.cc_s[..k],
+            &r.cs[..k],
+        );
+        let (p2c, p2s) = (&p2c[..k], &p2s[..k]);
+        for i in 0..k {
+            let (dc, cc) = (ddc[i], ccc[i]);
+            let use_cos = p2c[i] > 0.0 && dc > 0.0 && dc >= floor * p2c[i];
+            let qc = cc * cc / dc;
+            let a = cs[i] / dc;
+            let dss = if use_cos { dds[i] - a * cs[i] } else { dds[i] };
+            let css = if use_cos { ccs[i] - a * cc } else { ccs[i] };
+            let use_sin = p2s[i] > 0.0 && dss > 0.0 && dss >= floor * p2s[i];
+            let qs = css * css / dss;
+            q[i] = match (use_cos, use_sin) {
+                (true, true) => qc + qs,
+                (true, false) => qc,
+                (false, true) => qs,
+                (false, false) => f64::NEG_INFINITY,
+            };
         }
     }
 }
