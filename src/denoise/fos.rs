@@ -38,13 +38,13 @@ mod tables;
 
 use std::collections::HashMap;
 use std::fmt;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 
 use serde::Deserialize;
 
 use super::{Denoiser, SegmentDetail, params_from_table};
 use crate::error::{Error, Result};
-use search::{Cand, ConstMode, RunCfg, Search, Stop};
+use search::{Cand, ConstMode, RunCfg, Search, SharedCross, Stop};
 use tables::TableCache;
 
 /// One selected FOS term (a cos/sin pair at one frequency, or the constant).
@@ -262,7 +262,7 @@ pub struct FosFit {
 }
 
 /// Cross-product columns of one candidate set, one slot per function.
-type CrossSlots = Arc<[OnceLock<Box<[f64]>>]>;
+type CrossSlots = Arc<SharedCross>;
 
 /// Most (N, fs) candidate sets whose cross products are kept.
 const MAX_CROSS_SETS: usize = 8;
@@ -492,8 +492,8 @@ impl Fos {
         out
     }
 
-    /// Shared cross-product slots for the candidates up to the band's top
-    /// (a prefix, as candidates ascend): at most 2·(band size + 1) columns.
+    /// Shared cross-product slots: every column up to the band's top (a
+    /// prefix, as candidates ascend) and a bounded number above it.
     fn cross_slots(&self, n: usize, fs: f64, cands: &[Cand], l: usize) -> CrossSlots {
         let (_, bhi) = grid_range(self.params.band_hz, l, fs);
         let prefix = cands.iter().take_while(|c| c.k <= bhi).count();
@@ -506,7 +506,7 @@ impl Fos {
         if map.len() >= MAX_CROSS_SETS {
             map.clear();
         }
-        let slots: CrossSlots = (0..2 * prefix).map(|_| OnceLock::new()).collect();
+        let slots: CrossSlots = Arc::new(SharedCross::new(cands.len(), prefix));
         map.insert((n, fs.to_bits()), Arc::clone(&slots));
         slots
     }

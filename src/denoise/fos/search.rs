@@ -7,9 +7,35 @@
 //! residuals D(m,m), C(m) and, per frequency, the cos–sin cross term
 //! D(s, c): a selection step costs O(K·M), the search O(K·M²).
 
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 
 use super::tables::Tables;
+
+/// Columns above the band kept in a [`SharedCross`] (10 kB each for Table 2):
+/// picks there are rarer, so their number is bounded rather than their index.
+const SHARED_OUTSIDE: usize = 256;
+
+/// Raw cross-product columns shared by every segment of one candidate set,
+/// one write-once slot per function (index 2f + sin).
+pub(crate) struct SharedCross {
+    slots: Box<[OnceLock<Box<[f64]>>]>,
+    /// Slots below this index (the band and below) are always kept.
+    band: usize,
+    /// Slots at or above `band` filled so far.
+    outside: AtomicUsize,
+}
+
+impl SharedCross {
+    /// Empty slots for `n_cands` candidates of which the first `band` are always kept.
+    pub fn new(n_cands: usize, band: usize) -> Self {
+        SharedCross {
+            slots: (0..2 * n_cands).map(|_| OnceLock::new()).collect(),
+            band: 2 * band.min(n_cands),
+            outside: AtomicUsize::new(0),
+        }
+    }
+}
 
 /// One candidate frequency on the grid.
 #[derive(Debug, Clone, Copy)]
@@ -88,7 +114,7 @@ pub(crate) struct Search<'a> {
     cross: Vec<Option<Box<[f64]>>>,
     /// The same columns shared by every segment of this length and rate, for
     /// the first candidates (the band, where the picks are); slot 2f + sin.
-    shared: Arc<[OnceLock<Box<[f64]>>]>,
+    shared: Arc<SharedCross>,
     /// Column buffers of removed members, reused by later ones.
     spare: Vec<Vec<f64>>,
     /// Scratch for the Q of every candidate in [`Search::best`].
@@ -112,7 +138,7 @@ impl<'a> Search<'a> {
         ycos: Vec<f64>,
         ysin: Vec<f64>,
         floor: f64,
-        shared: Arc<[OnceLock<Box<[f64]>>]>,
+        shared: Arc<SharedCross>,
     ) -> Self {
         let l = t.l as isize;
         let mut dd_c = Vec::with_capacity(cands.len());
@@ -275,8 +301,13 @@ impl<'a> Search<'a> {
     fn cross_of(&mut self, f: usize, f_sin: bool) -> &[f64] {
         let key = 2 * f + usize::from(f_sin);
         let k = self.cands.len();
-        if key < self.shared.len() {
-            let slot = &self.shared[key];
+        let sh = &self.shared;
+        let keep = key < sh.slots.len()
+            && (key < sh.band
+                || sh.slots[key].get().is_some()
+                || sh.outside.fetch_add(1, Ordering::Relaxed) < SHARED_OUTSIDE);
+        if keep {
+            let slot = &self.shared.slots[key];
             if slot.get().is_none() {
                 let mut x = vec![0.0; 2 * k];
                 let (xc, xs) = x.split_at_mut(k);
@@ -488,18 +519,20 @@ impl Search<'_> {
     fn best(&mut self, taken: &[bool]) -> Option<(usize, PairEval)> {
         let mut q = std::mem::take(&mut self.qbuf);
         pair_q_all(&self.resid, &self.p2c, &self.p2s, self.floor, &mut q);
-        let mut best: Option<(usize, f64)> = None;
-        for (i, ((c, &t), &qi)) in self.cands.iter().zip(taken).zip(&q).enumerate() {
-            if t || !c.selectable || qi == f64::NEG_INFINITY {
-                continue;
-            }
-            if best.is_none_or(|(_, b)| qi > b) {
-                best = Some((i, qi));
+        for (qi, (c, &t)) in q.iter_mut().zip(self.cands.iter().zip(taken)) {
+            if t || !c.selectable {
+                *qi = f64::NEG_INFINITY;
             }
         }
+        // Q is finite or −∞, so the first index holding the maximum is the
+        // candidate a strict `>` scan keeps: ties still go to the lowest index.
+        let top = max_of(&q);
+        let best = (top > f64::NEG_INFINITY)
+            .then(|| q.iter().position(|&v| v == top))
+            .flatten();
         self.qbuf = q;
         // The winner's use flags (and the same Q, by the same operations).
-        best.and_then(|(i, _)| self.eval(i).map(|e| (i, e)))
+        best.and_then(|i| self.eval(i).map(|e| (i, e)))
     }
 
     /// MSE of the current model (eq. 20), never below zero.
@@ -624,6 +657,21 @@ impl Search<'_> {
             dropped,
             passes_run,
         }
+    }
+}
+
+simd_fn! {
+    /// Largest value (−∞ for none); max is exact, so the lane order does not matter.
+    fn max_of(q: &[f64]) -> f64 {
+        let mut acc = [f64::NEG_INFINITY; 8];
+        let mut chunks = q.chunks_exact(8);
+        for c in &mut chunks {
+            for (a, &v) in acc.iter_mut().zip(c) {
+                *a = if v > *a { v } else { *a };
+            }
+        }
+        let tail = chunks.remainder().iter().fold(f64::NEG_INFINITY, |a, &v| if v > a { v } else { a });
+        acc.iter().fold(tail, |a, &v| if v > a { v } else { a })
     }
 }
 
