@@ -740,3 +740,61 @@ simd_fn! {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::tables::TableCache;
+    use super::*;
+
+    /// The vectorised scan and arg-max must give the scalar `eval`'s Q to the
+    /// bit and the scalar strict-`>` scan's pick, step after step.
+    #[test]
+    fn scan_matches_scalar_eval_bit_for_bit() {
+        let (n, r) = (50usize, 4usize);
+        let t = TableCache::default().get(n, r);
+        let l = t.l;
+        let cands: Vec<Cand> = (0..=l / 2)
+            .map(|k| Cand {
+                k,
+                has_sin: k != 0 && 2 * k != l,
+                selectable: k != 0,
+            })
+            .collect();
+        let y: Vec<f64> = (0..n)
+            .map(|i| (i * 7919 % 101) as f64 / 50.0 - 1.0 + (0.3 * i as f64).sin())
+            .collect();
+        let corr = |tab: &[f64], k: usize| {
+            y.iter()
+                .enumerate()
+                .map(|(i, v)| v * tab[k * i % l])
+                .sum::<f64>()
+                / n as f64
+        };
+        let ycos = cands.iter().map(|c| corr(&t.cos, c.k)).collect();
+        let ysin = cands.iter().map(|c| corr(&t.sin, c.k)).collect();
+        let shared = Arc::new(SharedCross::new(cands.len(), 3));
+        let mut s = Search::new(&t, cands, ycos, ysin, 1e-4, shared);
+        let mut taken = vec![false; s.cands.len()];
+        taken[0] = true;
+        for _ in 0..6 {
+            let mut q = vec![0.0; s.cands.len()];
+            pair_q_all(&s.resid, &s.p2c, &s.p2s, s.floor, &mut q);
+            let mut want: Option<(usize, f64)> = None;
+            for (i, &qi) in q.iter().enumerate() {
+                match s.eval(i) {
+                    Some(e) => {
+                        assert_eq!(e.q.to_bits(), qi.to_bits(), "candidate {i}");
+                        if !taken[i] && want.is_none_or(|(_, b)| e.q > b) {
+                            want = Some((i, e.q));
+                        }
+                    }
+                    None => assert_eq!(qi, f64::NEG_INFINITY, "candidate {i}"),
+                }
+            }
+            let (i, e) = s.best(&taken).expect("a usable candidate");
+            assert_eq!(Some(i), want.map(|w| w.0));
+            s.add_pair(i, e);
+            taken[i] = true;
+        }
+    }
+}
