@@ -14,6 +14,7 @@ pub mod io;
 pub mod kf;
 pub mod motion;
 pub mod nav;
+pub mod realdata;
 pub mod report;
 pub mod scenario;
 pub mod sensors;

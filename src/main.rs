@@ -115,6 +115,26 @@ enum Command {
         #[arg(long)]
         jobs: Option<usize>,
     },
+    /// Evaluate every method on a recorded drive with GNSS outages (see data/drive_0708/).
+    Evaluate {
+        /// Evaluation TOML: logs, mounting, filter model, `[outages]`, `[[method]]`.
+        config: PathBuf,
+        /// Output folder (outages.parquet, runs.parquet, errors.parquet, summary.md, report/).
+        #[arg(long)]
+        out: PathBuf,
+        /// Runs of random placements (default: the config's `outages.runs`).
+        #[arg(long)]
+        runs: Option<usize>,
+        /// Placement seed (default: the config's `outages.seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Do not write the report.
+        #[arg(long)]
+        no_report: bool,
+    },
     /// Merge the results folders of the shards of one experiment.
     Merge {
         /// Shard results folders.
@@ -154,6 +174,14 @@ fn main() -> ExitCode {
 
 fn dispatch(cmd: Command) -> Result<()> {
     match cmd {
+        Command::Evaluate {
+            config,
+            out,
+            runs,
+            seed,
+            jobs,
+            no_report,
+        } => evaluate(&config, &out, runs, seed, jobs, no_report)?,
         Command::Simulate { scenario, out, csv } => {
             let s = Scenario::load(&scenario)?;
             let r = insbench::motion::reference(&s)?;
@@ -342,5 +370,38 @@ fn allan(
         }
     }
     println!("wrote {}.{{csv,parquet,png}}", base.display());
+    Ok(())
+}
+
+fn evaluate(
+    config: &std::path::Path,
+    out: &std::path::Path,
+    runs: Option<usize>,
+    seed: Option<u64>,
+    jobs: Option<usize>,
+    no_report: bool,
+) -> Result<()> {
+    use insbench::realdata;
+    let cfg = realdata::EvalConfig::load(config)?;
+    let opts = realdata::EvalOptions {
+        runs,
+        seed,
+        threads: jobs,
+    };
+    let ev = realdata::evaluate(&cfg, &opts)?;
+    realdata::write(&ev, out)?;
+    if !no_report {
+        insbench::report::realdata::write_report(&ev, out)?;
+    }
+    print!("{}", ev.summary_md);
+    let t = ev.timing;
+    println!(
+        "wrote {} ({} outage rows); time: load {:.2} s, de-noise {:.2} s, filter {:.2} s",
+        out.display(),
+        ev.outages.n_rows(),
+        t.load_s,
+        t.denoise_s,
+        t.filter_s
+    );
     Ok(())
 }

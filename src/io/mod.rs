@@ -3,6 +3,7 @@
 pub mod atomic;
 pub mod imu_log;
 pub mod reference;
+pub mod rtklib;
 pub mod table;
 
 pub use atomic::write_atomic;

@@ -10,6 +10,7 @@ mod errors;
 pub mod html;
 mod montecarlo;
 pub mod psd;
+pub mod realdata;
 mod signals;
 pub mod style;
 pub mod tables;
