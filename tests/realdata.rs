@@ -78,7 +78,8 @@ fn imu_and_tag_golden() {
     // 2025-07-08 19:34:21.985 GPST, log delay −0.125 s.
     let tm = rtklib::imu_timing(&raw, &tag, -0.125, 0.01, &p, &t).unwrap();
     assert!((tm.t0_s - (1_752_003_261.0 + 0.854 + 0.131 - 0.125)).abs() < 1e-6);
-    assert!((tm.fs_hz - 54_859.0 / 548.6).abs() < 1e-9, "{}", tm.fs_hz);
+    // The span is a difference of two GPST values near 1.75e9 s (ulp 2.4e-7 s).
+    assert!((tm.fs_hz - 54_859.0 / 548.6).abs() < 1e-6, "{}", tm.fs_hz);
 }
 
 #[test]

@@ -250,7 +250,8 @@ pub fn imu_timing(
 ) -> Result<ImuTiming> {
     let span_log = (raw.counter_ms[raw.len() - 1] - raw.counter_ms[0]) / 1000.0;
     let span_tag = tag.end_s() - tag.start_s();
-    if !(span_tag > 0.0) || ((span_tag - span_log) / span_log).abs() > tolerance {
+    if span_tag.is_nan() || span_tag <= 0.0 || ((span_tag - span_log) / span_log).abs() > tolerance
+    {
         return Err(data_err(
             tag_file,
             format!(
@@ -396,8 +397,8 @@ pub fn parse_pos(bytes: &[u8], file: &Path) -> Result<PosFile> {
             )
         })?;
         let mut v = [0.0; 15];
-        for j in 2..15 {
-            v[j] = pos_number(f[j], line_no, POS_FIELDS[j], file)?;
+        for (j, slot) in v.iter_mut().enumerate().skip(2) {
+            *slot = pos_number(f[j], line_no, POS_FIELDS[j], file)?;
         }
         if !(-90.0..=90.0).contains(&v[2]) || !(-180.0..=360.0).contains(&v[3]) {
             return Err(data_err(
@@ -413,7 +414,7 @@ pub fn parse_pos(bytes: &[u8], file: &Path) -> Result<PosFile> {
             ));
         }
         for (j, s) in v[7..10].iter().enumerate() {
-            if !(*s > 0.0) {
+            if s.is_nan() || *s <= 0.0 {
                 return Err(data_err(
                     file,
                     format!(
@@ -425,10 +426,10 @@ pub fn parse_pos(bytes: &[u8], file: &Path) -> Result<PosFile> {
         }
         let (vel, sdv) = if f.len() >= POS_FIELDS.len() + VEL_FIELDS.len() {
             let mut w = [0.0; 6];
-            for j in 0..6 {
-                w[j] = pos_number(f[15 + j], line_no, VEL_FIELDS[j], file)?;
+            for (j, slot) in w.iter_mut().enumerate() {
+                *slot = pos_number(f[15 + j], line_no, VEL_FIELDS[j], file)?;
             }
-            if w[3..].iter().any(|s| !(*s > 0.0)) {
+            if w[3..].iter().any(|s| s.is_nan() || *s <= 0.0) {
                 return Err(data_err(
                     file,
                     format!("line {line_no}, field `sdvn`/`sdve`/`sdvu`: σ must be positive"),

@@ -132,9 +132,9 @@ impl Drive {
         let t_ref = pos.epochs[0].t_s;
         let c = sensor_to_body(cfg.mounting.rotation_deg, cfg.mounting.misalignment_deg);
         let mut imu = ImuSeries::zeros(timing.fs_hz, timing.t0_s - t_ref, raw.len());
-        for k in 0..raw.len() {
-            let g = c * Vector3::from(raw.gyro_dps[k].map(f64::to_radians));
-            let a = c * Vector3::from(raw.acc_g[k].map(|x| x * G0));
+        for (k, (gd, ag)) in raw.gyro_dps.iter().zip(&raw.acc_g).enumerate() {
+            let g = c * Vector3::from(gd.map(f64::to_radians));
+            let a = c * Vector3::from(ag.map(|x| x * G0));
             for i in 0..3 {
                 imu.axes[i][k] = g[i];
                 imu.axes[3 + i][k] = a[i];

@@ -489,7 +489,7 @@ fn explicit_section(
             r.outages.iter().map(f).sum::<f64>() / r.outages.len() as f64
         };
         let mut row = String::from("| **mean** | |");
-        let mut imp = String::from(&format!("| improvement over {} | |", labels[base]));
+        let mut imp = format!("| improvement over {} | |", labels[base]);
         for m in 0..labels.len() {
             if tab == 5 {
                 let (a, b) = (mean(m, |o| o.max_m), mean(m, |o| o.mean_m));
