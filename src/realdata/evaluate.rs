@@ -362,6 +362,9 @@ fn tables(
     (o, t, s)
 }
 
+/// One per-outage figure (max, mean or end error).
+type Metric = fn(&super::filter::OutageError) -> f64;
+
 fn f2(x: f64) -> String {
     if x.is_finite() {
         format!("{x:.2}")
@@ -542,7 +545,7 @@ fn random_section(
         "| method | metric | mean [95 % CI] | median [95 % CI] | improvement | win rate vs {} |\n|---|---|---|---|---|---|",
         labels[base]
     );
-    let metrics: [(&str, fn(&super::filter::OutageError) -> f64); 3] = [
+    let metrics: [(&str, Metric); 3] = [
         ("max", |o| o.max_m),
         ("mean", |o| o.mean_m),
         ("end", |o| o.end_m),
