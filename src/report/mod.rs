@@ -11,6 +11,7 @@ pub mod html;
 pub mod map;
 mod montecarlo;
 pub mod psd;
+pub mod realdata;
 mod signals;
 pub mod style;
 pub mod tables;
