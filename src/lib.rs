@@ -14,6 +14,8 @@ pub mod io;
 pub mod kf;
 pub mod motion;
 pub mod nav;
+#[cfg(feature = "python")]
+pub mod python;
 pub mod report;
 pub mod scenario;
 pub mod sensors;

@@ -1,0 +1,76 @@
+"""insbench from Python: FOS, wavelet and the Monte Carlo engine (docs/python.md).
+
+Arrays go in as anything numpy can turn into a 1-D float array (float32 or
+float64, C or F order, strided views) and come out as float64 arrays. Keyword
+parameters have the names and defaults of the TOML ``params`` of a scenario's
+``[[method]]``. Bad input raises ``ValueError`` with the CLI's message.
+"""
+
+import os
+import tempfile
+
+import numpy as np
+
+from . import _insbench
+
+__all__ = ["fos", "wden", "denoise", "run", "simulate"]
+__version__ = _insbench.__version__
+
+_TABLES = ("runs", "summary", "outages")
+
+
+def _signal(y):
+    a = np.ascontiguousarray(y, dtype=np.float64)
+    if a.ndim != 1:
+        raise ValueError(f"y: expected a 1-D array of samples, got shape {a.shape}")
+    return a
+
+
+def fos(y, fs, **params):
+    """FOS on one segment; returns ``(y_hat, terms)``, ``terms`` a list of dicts.
+
+    ``band_hz`` is required, as in a scenario; other parameters default as there.
+    """
+    return _insbench.fos(_signal(y), float(fs), params)
+
+
+def wden(y, wavelet="db3", level=6, threshold="rigrsure", mode="soft", rescaling="one", unit_scale=1.0):
+    """MATLAB-style ``wden`` (SURE/universal thresholds, Daubechies wavelets); returns ``y_hat``."""
+    params = dict(wavelet=wavelet, level=level, threshold=threshold, mode=mode,
+                  rescaling=rescaling, unit_scale=unit_scale)
+    return _insbench.wden(_signal(y), params)
+
+
+def denoise(y, fs, method="fos", segment_s=None, overlap_s=0.0, last="auto", **params):
+    """De-noise a whole signal with ``method``, segment by segment as the engine does."""
+    seg = dict(segment_s=segment_s, overlap_s=overlap_s, last=last)
+    return _insbench.denoise(_signal(y), float(fs), str(method), seg, params)
+
+
+def _read(path):
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path, memory_map=False)
+
+
+def run(scenario_path, runs=None, seed=None, out=None, jobs=None):
+    """Run the Monte Carlo evaluation (as ``insbench run --no-report``).
+
+    Returns ``{"runs", "summary", "outages"}`` as ``pyarrow.Table``. With
+    ``out=None`` the results go to a temporary folder that is removed;
+    otherwise to ``out``, resuming earlier results there as the CLI does.
+    """
+    if out is not None:
+        d = _insbench.run(os.fspath(scenario_path), os.fspath(out), runs, seed, jobs)
+        return {name: _read(os.path.join(d, f"{name}.parquet")) for name in _TABLES}
+    with tempfile.TemporaryDirectory(prefix="insbench-") as tmp:
+        d = _insbench.run(os.fspath(scenario_path), tmp, runs, seed, jobs)
+        return {name: _read(os.path.join(d, f"{name}.parquet")) for name in _TABLES}
+
+
+def simulate(scenario_path):
+    """Reference trajectory and error-free IMU (``insbench simulate``) as a ``pyarrow.Table``."""
+    with tempfile.TemporaryDirectory(prefix="insbench-") as tmp:
+        path = os.path.join(tmp, "reference.parquet")
+        _insbench.simulate(os.fspath(scenario_path), path)
+        return _read(path)

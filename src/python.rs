@@ -1,0 +1,260 @@
+//! Python bindings: the extension module `insbench._insbench` (docs/python.md).
+//!
+//! Thin by design: each function converts numpy arrays and keyword
+//! parameters into what the library already takes (a `toml::Table` of the
+//! method's `params`, exactly as a scenario holds it), so names, defaults,
+//! validation and error messages are the library's own. Keyword handling and
+//! array dtype/layout conversion live in `python/insbench/__init__.py`.
+//! Computation runs without the GIL and inside `catch_unwind`, so a panic
+//! becomes a `RuntimeError` instead of crossing into Python.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+use crate::denoise::fos::{Fos, FosTerm};
+use crate::denoise::wavelet::Wavelet;
+use crate::denoise::{self, Segmentation};
+use crate::engine::{RunOptions, Shard};
+use crate::error::Error;
+use crate::scenario::Scenario;
+
+/// Why a call failed: a library error or a caught panic.
+enum Failure {
+    Lib(Error),
+    Panic(String),
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        Failure::Lib(e)
+    }
+}
+
+/// Map a failure to the exception the CLI's exit code corresponds to:
+/// bad input (exit 2) is `ValueError`, file-system trouble `OSError`.
+fn to_pyerr(f: Failure, prefix: &str) -> PyErr {
+    match f {
+        Failure::Lib(e) => {
+            let msg = format!("{prefix}{e}");
+            match e {
+                Error::Io { .. } => PyOSError::new_err(msg),
+                Error::Parquet { .. } => PyRuntimeError::new_err(msg),
+                _ => PyValueError::new_err(msg),
+            }
+        }
+        Failure::Panic(m) => PyRuntimeError::new_err(format!("insbench internal error: {m}")),
+    }
+}
+
+/// Run `f` without the GIL, turning a panic into a [`Failure`].
+fn compute<T: Send>(
+    py: Python<'_>,
+    prefix: &str,
+    f: impl FnOnce() -> Result<T, Failure> + Send,
+) -> PyResult<T> {
+    py.detach(|| match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(p) => {
+            let m = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "panic".to_string());
+            Err(Failure::Panic(m))
+        }
+    })
+    .map_err(|f| to_pyerr(f, prefix))
+}
+
+/// A Python value as a TOML value; `None` means "absent" (the default applies).
+fn to_toml(v: &Bound<'_, PyAny>, key: &str) -> PyResult<Option<toml::Value>> {
+    // numpy scalars and arrays become plain Python values first.
+    let v = if v.hasattr("tolist")? && !v.is_instance_of::<PyList>() {
+        v.call_method0("tolist")?
+    } else {
+        v.clone()
+    };
+    if v.is_none() {
+        return Ok(None);
+    }
+    let value = if v.is_instance_of::<PyBool>() {
+        toml::Value::Boolean(v.extract()?)
+    } else if v.is_instance_of::<PyInt>() {
+        let i: i64 = v.extract().map_err(|_| {
+            PyValueError::new_err(format!("parameter `{key}`: integer {v} is out of range"))
+        })?;
+        toml::Value::Integer(i)
+    } else if v.is_instance_of::<PyFloat>() {
+        toml::Value::Float(v.extract()?)
+    } else if v.is_instance_of::<PyString>() {
+        toml::Value::String(v.extract()?)
+    } else if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let mut out = Vec::new();
+        for item in v.try_iter()? {
+            if let Some(x) = to_toml(&item?, key)? {
+                out.push(x);
+            }
+        }
+        toml::Value::Array(out)
+    } else if let Ok(d) = v.cast::<PyDict>() {
+        toml::Value::Table(to_table(d)?)
+    } else {
+        return Err(PyValueError::new_err(format!(
+            "parameter `{key}`: unsupported type {}",
+            v.get_type().name()?
+        )));
+    };
+    Ok(Some(value))
+}
+
+/// Keyword parameters as the `params` table of a scenario's `[[method]]`.
+fn to_table(d: &Bound<'_, PyDict>) -> PyResult<toml::Table> {
+    let mut t = toml::Table::new();
+    for (k, v) in d.iter() {
+        let key: String = k.extract()?;
+        if let Some(x) = to_toml(&v, &key)? {
+            t.insert(key, x);
+        }
+    }
+    Ok(t)
+}
+
+/// The samples of a 1-D float64 array, whatever its strides.
+fn samples(y: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+    y.as_array().to_vec()
+}
+
+/// One FOS term as the dict the Python API documents.
+fn term_dict<'py>(py: Python<'py>, t: &FosTerm) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("freq_hz", t.freq_hz)?;
+    d.set_item("amplitude", t.amplitude)?;
+    d.set_item("phase_rad", t.phase_rad)?;
+    d.set_item("cos_coef", t.cos_coef)?;
+    d.set_item("sin_coef", t.sin_coef)?;
+    d.set_item("mse_reduction", t.mse_reduction)?;
+    d.set_item("synthesized", t.synthesized)?;
+    Ok(d)
+}
+
+/// FOS on one segment: the synthesised signal and the selected terms.
+#[pyfunction]
+fn fos<'py>(
+    py: Python<'py>,
+    y: PyReadonlyArray1<'py, f64>,
+    fs: f64,
+    params: &Bound<'py, PyDict>,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyList>)> {
+    let table = to_table(params)?;
+    let y = samples(&y);
+    let fit = compute(py, "", move || {
+        let f = Fos::from_table(&table, "insbench.fos")?;
+        Ok(f.fit(&y, fs)?)
+    })?;
+    let terms = PyList::empty(py);
+    for t in &fit.report.terms {
+        terms.append(term_dict(py, t)?)?;
+    }
+    Ok((PyArray1::from_vec(py, fit.synthesized), terms))
+}
+
+/// MATLAB-style `wden` on one signal.
+#[pyfunction]
+fn wden<'py>(
+    py: Python<'py>,
+    y: PyReadonlyArray1<'py, f64>,
+    params: &Bound<'py, PyDict>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let table = to_table(params)?;
+    let y = samples(&y);
+    let out = compute(py, "", move || {
+        let w = Wavelet::from_table(&table, "insbench.wden")?;
+        Ok(w.wden(&y)?.0)
+    })?;
+    Ok(PyArray1::from_vec(py, out))
+}
+
+/// Any method on a whole signal, segmented as the engine does.
+#[pyfunction]
+#[pyo3(name = "denoise")]
+fn denoise_signal<'py>(
+    py: Python<'py>,
+    y: PyReadonlyArray1<'py, f64>,
+    fs: f64,
+    method: String,
+    segmentation: &Bound<'py, PyDict>,
+    params: &Bound<'py, PyDict>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let seg = to_table(segmentation)?;
+    let table = to_table(params)?;
+    let y = samples(&y);
+    let out = compute(py, "", move || {
+        let ctx = format!("insbench.denoise: method `{method}`");
+        let seg: Segmentation = denoise::params_from_table(&seg, &ctx).map_err(|e| match e {
+            Error::InvalidParameter {
+                context, message, ..
+            } => Error::invalid(context, "segmentation", message),
+            other => other,
+        })?;
+        seg.validate(&ctx)?;
+        let d = denoise::build(&method, &table, &ctx)?;
+        Ok(d.denoise(&y, fs, &seg)?.signal)
+    })?;
+    Ok(PyArray1::from_vec(py, out))
+}
+
+/// The Monte Carlo engine (`insbench run --no-report`); returns the results folder.
+#[pyfunction]
+#[pyo3(signature = (scenario, out, runs=None, seed=None, jobs=None))]
+fn run(
+    py: Python<'_>,
+    scenario: PathBuf,
+    out: PathBuf,
+    runs: Option<usize>,
+    seed: Option<u64>,
+    jobs: Option<usize>,
+) -> PyResult<String> {
+    let prefix = format!("running {}: ", scenario.display());
+    let opts = RunOptions {
+        runs,
+        seed,
+        jobs,
+        shard: Shard::ALL,
+        out: Some(out),
+        progress: false,
+        fresh: false,
+    };
+    let rep = compute(py, &prefix, move || {
+        Ok(crate::engine::run(&scenario, &opts)?)
+    })?;
+    Ok(rep.out.display().to_string())
+}
+
+/// The reference trajectory and error-free IMU (`insbench simulate`), written to `out_file`.
+#[pyfunction]
+fn simulate(py: Python<'_>, scenario: PathBuf, out_file: PathBuf) -> PyResult<usize> {
+    compute(py, "", move || {
+        let s = Scenario::load(&scenario)?;
+        let r = crate::motion::reference(&s)?;
+        let t = crate::io::reference::reference_table(&r);
+        t.write_parquet(&out_file)?;
+        Ok(t.n_rows())
+    })
+}
+
+/// The extension module `insbench._insbench`.
+#[pymodule]
+fn _insbench(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(fos, m)?)?;
+    m.add_function(wrap_pyfunction!(wden, m)?)?;
+    m.add_function(wrap_pyfunction!(denoise_signal, m)?)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
