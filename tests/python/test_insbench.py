@@ -1,0 +1,319 @@
+"""The Python package against the CLI on the same input (docs/python.md).
+
+The CLI binary comes from INSBENCH_BIN (scripts/test sets it) or
+target/debug/insbench; a missing binary fails the tests rather than skipping.
+"""
+
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import insbench
+
+ROOT = Path(__file__).resolve().parents[2]
+AXES = ["gyro_x_radps", "gyro_y_radps", "gyro_z_radps", "acc_x_mps2", "acc_y_mps2", "acc_z_mps2"]
+FS = 75.0
+TABLE2 = dict(band_hz=[0.0, 0.6], resolution=8, outside_band=True, constant="first", max_terms=6,
+              white_noise_test=True, acceptance_fraction=0.04, synthesis_hz=[0.0, 0.6],
+              iterative_passes=2)
+
+# label, kind, params (TOML inline table), the same as Python keywords
+METHODS = [
+    ("FOS", "fos", TABLE2),
+    ("WDN", "wavelet", dict(wavelet="db3", level=6, threshold="rigrsure", mode="soft", rescaling="one")),
+    ("BW", "butterworth", dict(order=4, cutoff_hz=2.0)),
+    ("MA", "moving_average", dict(window_s=0.5)),
+]
+
+
+@pytest.fixture(scope="session")
+def cli():
+    exe = Path(os.environ.get("INSBENCH_BIN", ROOT / "target" / "debug" / "insbench"))
+    if not exe.is_file():
+        pytest.fail(f"insbench CLI not found at {exe}; build it with `cargo build` or set INSBENCH_BIN")
+    return exe
+
+
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return f'"{v}"'
+    return "[" + ", ".join(toml_value(x) for x in v) + "]"
+
+
+def inline(params):
+    return "{ " + ", ".join(f"{k} = {toml_value(v)}" for k, v in params.items()) + " }"
+
+
+def signal(n, seed, fs=FS):
+    """A motion-like signal: slow sinusoids plus white noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / fs
+    return 0.3 * np.sin(2 * np.pi * 0.05 * t + 0.4) + 0.1 * np.cos(2 * np.pi * 0.3 * t) + 0.2 * rng.standard_normal(n)
+
+
+def bits(a):
+    return np.asarray(a, dtype=np.float64).view(np.uint64)
+
+
+def assert_same_bits(a, b):
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    assert a.shape == b.shape
+    diff = np.flatnonzero(bits(a) != bits(b))
+    assert diff.size == 0, f"{diff.size} samples differ, first at {diff[:3]}: {a[diff[:3]]} vs {b[diff[:3]]}"
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    """A 32 s IMU log at 75 Hz (segments of 1125, 1125 and a merged 150) and its config."""
+    d = tmp_path_factory.mktemp("log")
+    n = 2400
+    t = np.arange(n) / FS
+    cols = [signal(n, k) for k in range(6)]
+    lines = ["t_s," + ",".join(AXES)]
+    for i in range(n):
+        lines.append(",".join(repr(float(x)) for x in [t[i]] + [c[i] for c in cols]))
+    (d / "log.csv").write_text("\n".join(lines) + "\n")
+    cfg = []
+    for label, kind, params in METHODS:
+        cfg.append(f'[[method]]\nlabel = "{label}"\nkind = "{kind}"\n'
+                   f"segmentation = {{ segment_s = 15.0 }}\nparams = {inline(params)}\n")
+    (d / "c.toml").write_text("\n".join(cfg))
+    return d
+
+
+def read_csv_log(path):
+    data = np.loadtxt(path, delimiter=",", skiprows=1)
+    t = data[:, 0]
+    # The sample rate as the CLI derives it: 1 / median time step.
+    steps = np.diff(t)
+    dt = np.sort(steps)[len(steps) // 2]
+    return 1.0 / dt, data[:, 1:]
+
+
+@pytest.mark.parametrize("label,kind,params", METHODS, ids=[m[0] for m in METHODS])
+def test_denoise_equals_cli_bit_for_bit(cli, log, tmp_path, label, kind, params):
+    out = tmp_path / "out.parquet"
+    subprocess.run([cli, "denoise", "--method", label, "--config", log / "c.toml", log / "log.csv", "-o", out],
+                   check=True, capture_output=True)
+    want = pq.read_table(out)
+    fs, data = read_csv_log(log / "log.csv")
+    for j, axis in enumerate(AXES):
+        got = insbench.denoise(data[:, j], fs, method=kind, segment_s=15.0, **params)
+        assert_same_bits(got, want.column(axis).to_numpy())
+        assert not np.array_equal(got, data[:, j]), "the method changed nothing"
+
+
+def test_fos_terms_and_output():
+    y = signal(1125, 3)
+    y_hat, terms = insbench.fos(y, FS, **TABLE2)
+    assert isinstance(y_hat, np.ndarray) and y_hat.dtype == np.float64 and y_hat.shape == y.shape
+    assert terms, "no term selected"
+    keys = {"freq_hz", "amplitude", "phase_rad", "cos_coef", "sin_coef", "mse_reduction", "synthesized"}
+    assert all(set(t) == keys for t in terms)
+    # The 0.05 Hz sinusoid (amplitude 0.3) is in the band: FOS must find it near 0.05 Hz.
+    sines = [t for t in terms if t["freq_hz"] > 0 and t["synthesized"]]
+    best = max(sines, key=lambda t: t["amplitude"])
+    assert abs(best["freq_hz"] - 0.05) < 75 / (1125 * 8) * 2
+    assert abs(best["amplitude"] - 0.3) < 0.05
+    # One segment with no segmentation is exactly what the engine computes.
+    assert_same_bits(y_hat, insbench.denoise(y, FS, method="fos", **TABLE2))
+
+
+def test_wden_defaults_are_the_paper_table1():
+    y = signal(1125, 4)
+    a = insbench.wden(y)
+    b = insbench.denoise(y, FS, method="wavelet", wavelet="db3", level=6)
+    assert_same_bits(a, b)
+    assert not np.array_equal(a, y)
+    assert_same_bits(insbench.wden(y, wavelet="db1", level="max", mode="hard"),
+                     insbench.denoise(y, FS, method="wavelet", wavelet="db1", level="max", mode="hard"))
+
+
+def layouts(y):
+    """The same samples as float64 in several memory layouts."""
+    m = np.stack([y, -y, 2 * y])
+    c, f = np.ascontiguousarray(m), np.asfortranarray(m)
+    padded = np.empty(2 * len(y))
+    padded[::2] = y
+    rev = y[::-1].copy()[::-1]
+    return {"C row": c[0], "F row (strided)": f[0], "F column-major 2nd row": -f[1],
+            "step 2 view": padded[::2], "negative stride": rev, "list": list(y)}
+
+
+@pytest.mark.parametrize("fn", ["fos", "wden", "denoise"])
+def test_layouts_and_dtypes(fn):
+    y = signal(1125, 5)
+    call = {"fos": lambda v: insbench.fos(v, FS, **TABLE2)[0],
+            "wden": lambda v: insbench.wden(v),
+            "denoise": lambda v: insbench.denoise(v, FS, method="fos", segment_s=5.0, **TABLE2)}[fn]
+    want = call(y)
+    for name, v in layouts(y).items():
+        assert_same_bits(call(v), want), name
+    y32 = y.astype(np.float32)
+    assert_same_bits(call(y32), call(y32.astype(np.float64)))
+    for m in (np.ascontiguousarray(np.stack([y32, y32]).T), np.asfortranarray(np.stack([y32, y32]))):
+        assert_same_bits(call(m[:, 1] if m.shape[1] == 2 else m[1]), call(y32.astype(np.float64)))
+
+
+def test_numpy_parameters_are_accepted():
+    y = signal(1125, 6)
+    a = insbench.fos(y, np.float32(75.0), band_hz=np.array([0.0, 0.6]), max_terms=np.int64(6))[0]
+    assert_same_bits(a, insbench.fos(y, 75.0, band_hz=[0.0, 0.6], max_terms=6)[0])
+
+
+def cli_error(cli, args):
+    r = subprocess.run([cli, *map(str, args)], capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr
+    return r.stderr.strip().removeprefix("error: ")
+
+
+def tail(msg):
+    """The message from the field name on: the context (file or function) differs by design."""
+    return msg[msg.index("field"):]
+
+
+@pytest.mark.parametrize("kind,params", [
+    ("fos", dict(band_hz=[0.0, 0.6], resolution=0)),
+    ("fos", dict(band_hz=[0.6, 0.1])),
+    ("fos", dict(band_hz=[0.0, 0.6], acceptance_fraction=1.5)),
+    ("wavelet", dict(wavelet="db99", level=6)),
+    ("wavelet", dict(wavelet="db3", level=6, threshold="minimaxi")),
+    ("butterworth", dict(order=4, cutoff_hz=-1.0)),
+])
+def test_bad_parameter_raises_value_error_with_the_cli_message(cli, log, tmp_path, kind, params):
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(f'[[method]]\nlabel = "X"\nkind = "{kind}"\nparams = {inline(params)}\n')
+    want = cli_error(cli, ["denoise", "--method", "X", "--config", cfg, log / "log.csv", "-o", tmp_path / "o.csv"])
+    with pytest.raises(ValueError) as e:
+        insbench.denoise(signal(1125, 1), FS, method=kind, **params)
+    assert tail(str(e.value)) == tail(want)
+
+
+def test_other_bad_input_raises_value_error():
+    y = signal(1125, 1)
+    with pytest.raises(ValueError, match="unknown field `bandwidth`"):
+        insbench.fos(y, FS, band_hz=[0.0, 0.6], bandwidth=3)
+    with pytest.raises(ValueError, match="missing field `band_hz`"):
+        insbench.fos(y, FS)
+    with pytest.raises(ValueError, match="level 12 exceeds the maximum"):
+        insbench.wden(y, level=12)
+    with pytest.raises(ValueError, match="unknown method `kalman`"):
+        insbench.denoise(y, FS, method="kalman")
+    with pytest.raises(ValueError, match="segmentation.overlap_s"):
+        insbench.denoise(y, FS, method="fos", segment_s=2.0, overlap_s=1.5, band_hz=[0.0, 0.6])
+    with pytest.raises(ValueError, match="sample 7 of the segment is not finite"):
+        insbench.denoise(np.where(np.arange(1125) == 7, np.nan, y), FS, method="wavelet", wavelet="db3", level=6)
+    with pytest.raises(ValueError, match="sampling rate must be positive"):
+        insbench.fos(y, -1.0, band_hz=[0.0, 0.6])
+    with pytest.raises(ValueError, match="1-D"):
+        insbench.wden(np.stack([y, y]))
+    with pytest.raises(ValueError, match="unsupported type"):
+        insbench.fos(y, FS, band_hz=[0.0, 0.6], resolution=object())
+
+
+SCENARIO = """
+name = "small"
+sample_rate_hz = 50.0
+duration_s = 20.0
+seed = 7
+
+[initial]
+lat_deg = 44.23
+lon_deg = -76.49
+height_m = 90.0
+speed_mps = 10.0
+azimuth_deg = 30.0
+pitch_deg = 0.0
+roll_deg = 0.0
+
+[[motion.forward_accel]]
+start_s = 1.0
+duration_s = 8.0
+amplitude_mps2 = 1.0
+frequency_hz = 0.0625
+window = "hann"
+
+[[motion.yaw_rate]]
+start_s = 8.0
+duration_s = 8.0
+amplitude_deg_s = 10.0
+frequency_hz = 0.0625
+window = "hann"
+
+[imu]
+profile = "tg6000"
+
+[evaluation]
+runs = 3
+chunk_runs = 2
+series_runs = [0]
+outages = [{ start_s = 5.0, duration_s = 10.0 }]
+
+[[method]]
+label = "NSY"
+kind = "raw"
+
+[[method]]
+label = "FOS"
+kind = "fos"
+segmentation = { segment_s = 10.0 }
+params = { band_hz = [0.0, 0.6], iterative_passes = 1 }
+
+[[method]]
+label = "WDN"
+kind = "wavelet"
+segmentation = { segment_s = 10.0 }
+params = { wavelet = "db3", level = 4 }
+"""
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory):
+    p = tmp_path_factory.mktemp("scn") / "small.toml"
+    p.write_text(SCENARIO)
+    return p
+
+
+def test_run_equals_cli_byte_for_byte(cli, scenario, tmp_path):
+    a, b = tmp_path / "cli", tmp_path / "py"
+    subprocess.run([cli, "run", scenario, "--runs", 2, "--seed", 11, "--out", a, "--no-report"],
+                   check=True, capture_output=True)
+    tables = insbench.run(scenario, runs=2, seed=11, out=b)
+    assert set(tables) == {"runs", "summary", "outages"}
+    for name, table in tables.items():
+        assert (a / f"{name}.parquet").read_bytes() == (b / f"{name}.parquet").read_bytes(), name
+        assert table.equals(pq.read_table(a / f"{name}.parquet")), name
+    assert tables["runs"].num_rows == 2 * 3
+    assert set(tables["runs"].column("seed").to_pylist()) == {11}
+    # Without `out` the results come from a temporary folder: the same tables.
+    tmp = insbench.run(scenario, runs=2, seed=11)
+    for name, table in tmp.items():
+        assert table.equals(tables[name]), name
+
+
+def test_simulate_equals_cli(cli, scenario, tmp_path):
+    subprocess.run([cli, "simulate", scenario, "--out", tmp_path], check=True, capture_output=True)
+    t = insbench.simulate(scenario)
+    assert t.equals(pq.read_table(tmp_path / "reference.parquet"))
+
+
+def test_bad_scenario_raises_value_error_with_the_cli_message(cli, tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(SCENARIO.replace('window = "hann"', 'window = "hamming"', 1))
+    want = cli_error(cli, ["run", p, "--out", tmp_path / "o", "--no-report"])
+    with pytest.raises(ValueError) as e:
+        insbench.run(p, out=tmp_path / "o2")
+    assert str(e.value) == want
+    with pytest.raises(ValueError) as e:
+        insbench.simulate(p)
+    assert want.endswith(str(e.value))
+    with pytest.raises(OSError):
+        insbench.simulate(tmp_path / "missing.toml")
