@@ -28,6 +28,7 @@ y = 0.3 * np.sin(2 * np.pi * 0.05 * t + 0.4) + 0.1 * np.cos(2 * np.pi * 0.3 * t)
 
 cases = {
     "insbench.fos (Table 2)": lambda: insbench.fos(y, FS, **TABLE2),
+    "insbench.fos (Table 2, greedy only)": lambda: insbench.fos(y, FS, **dict(TABLE2, iterative_passes=0)),
     "insbench.wden db3 L6 rigrsure soft": lambda: insbench.wden(y),
     "pywt.wavedec db3 L6": lambda: pywt.wavedec(y, "db3", mode="symmetric", level=6),
     "pywt.wavedec+waverec db3 L6": lambda: pywt.waverec(pywt.wavedec(y, "db3", mode="symmetric", level=6), "db3"),

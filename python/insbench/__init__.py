@@ -48,15 +48,20 @@ def denoise(y, fs, method="fos", segment_s=None, overlap_s=0.0, last="auto", **p
 
 
 def _read(path):
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
+    # The engine writes no outages.parquet for a scenario without outage windows.
+    if not os.path.exists(path):
+        return pa.table({})
     return pq.read_table(path, memory_map=False)
 
 
 def run(scenario_path, runs=None, seed=None, out=None, jobs=None):
     """Run the Monte Carlo evaluation (as ``insbench run --no-report``).
 
-    Returns ``{"runs", "summary", "outages"}`` as ``pyarrow.Table``. With
+    Returns ``{"runs", "summary", "outages"}`` as ``pyarrow.Table`` (``outages``
+    empty when the scenario has no outage windows). With
     ``out=None`` the results go to a temporary folder that is removed;
     otherwise to ``out``, resuming earlier results there as the CLI does.
     """
