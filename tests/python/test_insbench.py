@@ -284,7 +284,7 @@ def scenario(tmp_path_factory):
 
 def test_run_equals_cli_byte_for_byte(cli, scenario, tmp_path):
     a, b = tmp_path / "cli", tmp_path / "py"
-    subprocess.run([cli, "run", scenario, "--runs", 2, "--seed", 11, "--out", a, "--no-report"],
+    subprocess.run([cli, "run", scenario, "--runs", "2", "--seed", "11", "--out", a, "--no-report"],
                    check=True, capture_output=True)
     tables = insbench.run(scenario, runs=2, seed=11, out=b)
     assert set(tables) == {"runs", "summary", "outages"}
