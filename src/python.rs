@@ -10,6 +10,7 @@
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
+use std::sync::Mutex;
 
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
@@ -142,6 +143,25 @@ fn term_dict<'py>(py: Python<'py>, t: &FosTerm) -> PyResult<Bound<'py, PyDict>> 
     Ok(d)
 }
 
+/// Recently used FOS de-noisers by parameter table: a `Fos` keeps its FFT plans
+/// and sin/cos tables, which cost more than a search; the engine builds one per
+/// method, and a Python loop over segments must not rebuild them on every call.
+static FOS_CACHE: Mutex<Vec<(toml::Table, Fos)>> = Mutex::new(Vec::new());
+
+/// The FOS de-noiser for `table`, from the cache when it was used recently.
+fn cached_fos(table: &toml::Table) -> Result<Fos, Failure> {
+    let mut cache = FOS_CACHE.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((_, f)) = cache.iter().find(|(t, _)| t == table) {
+        return Ok(f.clone());
+    }
+    let f = Fos::from_table(table, "insbench.fos")?;
+    if cache.len() >= 8 {
+        cache.remove(0);
+    }
+    cache.push((table.clone(), f.clone()));
+    Ok(f)
+}
+
 /// FOS on one segment: the synthesised signal and the selected terms.
 #[pyfunction]
 fn fos<'py>(
@@ -152,10 +172,7 @@ fn fos<'py>(
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyList>)> {
     let table = to_table(params)?;
     let y = samples(&y);
-    let fit = compute(py, "", move || {
-        let f = Fos::from_table(&table, "insbench.fos")?;
-        Ok(f.fit(&y, fs)?)
-    })?;
+    let fit = compute(py, "", move || Ok(cached_fos(&table)?.fit(&y, fs)?))?;
     let terms = PyList::empty(py);
     for t in &fit.report.terms {
         terms.append(term_dict(py, t)?)?;
