@@ -99,7 +99,8 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Write the figures, report.html and report.md of a results folder into DIR/report/.
+    /// Write the figures, report.html and report.md of a results folder into DIR/report/
+    /// (of a sweep folder: its map, DIR/map.png and map.svg).
     Report {
         /// Results folder written by `insbench run` or `insbench merge`.
         dir: PathBuf,
@@ -331,6 +332,15 @@ fn dispatch(cmd: Command) -> Result<()> {
 }
 
 fn report(dir: &std::path::Path) -> Result<()> {
+    let sweep = dir.join("sweep.parquet");
+    if sweep.exists() {
+        // A sweep folder: its report is the map.
+        let t = Table::read_parquet(&sweep)?;
+        let title = format!("Sweep {}", dir.display());
+        insbench::report::map::Map::from_sweep(&t, &title).render(&dir.join("map"))?;
+        eprintln!("map: {}", dir.join("map.png").display());
+        return Ok(());
+    }
     let p = insbench::report::write_report(dir)?;
     eprintln!("report: {}", p.join("report.html").display());
     Ok(())

@@ -163,8 +163,16 @@ fn raw_30s_outages_within_measured_bound() {
     let c = cfg("windows_s = [[40.0, 70.0]]", RAW);
     let r = setup_pass(&c, &windows);
     let mean = r.outages.iter().map(|o| o.max_m).sum::<f64>() / 6.0;
+    // 4 Hz fixes: 120 per 30 s window, less the drive's 8 float (Q = 2) epochs,
+    // which use_q excludes and which all lie in the first window (measured: 112).
+    assert_eq!(
+        r.outages.iter().map(|o| o.n_fixes).sum::<usize>(),
+        6 * 120 - 8,
+        "{:?}",
+        r.outages.iter().map(|o| o.n_fixes).collect::<Vec<_>>()
+    );
     assert!(
-        r.outages.iter().all(|o| o.n_fixes >= 119),
+        r.outages.iter().all(|o| o.n_fixes >= 112),
         "{:?}",
         r.outages.iter().map(|o| o.n_fixes).collect::<Vec<_>>()
     );

@@ -213,7 +213,7 @@ fn evaluate_in_pool(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> 
     let t1 = Instant::now();
     let imus: Vec<ImuSeries> = built
         .par_iter()
-        .map(|m| m.apply(&drive.imu).map(|(s, _)| s))
+        .map(|m| m.apply(&drive.imu, None).map(|(s, _)| s))
         .collect::<Result<Vec<_>>>()?;
     let t2 = Instant::now();
     let setup = PassSetup {

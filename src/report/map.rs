@@ -129,7 +129,7 @@ fn color(v: Option<f64>) -> RGBColor {
 const LEFT: i32 = 430;
 const TOP: i32 = 150;
 const CELL_H: i32 = 24;
-const CELL_W: i32 = 92;
+const CELL_W: i32 = 124;
 
 impl Plot for Map {
     fn size(&self) -> (u32, u32) {
@@ -172,7 +172,9 @@ impl Plot for Map {
                         BLACK.stroke_width(3),
                     ))?;
                 }
-                let text = match v {
+                // An improvement that rounds to nothing is 0, not "−0".
+                let v0 = v.map(|x| if x.round() == 0.0 { 0.0 } else { x });
+                let text = match v0 {
                     Some(v) if self.marks[r][c] => format!("★ {v:.0}"),
                     Some(v) => format!("{v:.0}"),
                     None => "–".into(),
