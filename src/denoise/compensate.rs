@@ -122,6 +122,10 @@ pub struct Compensated {
     /// States the prediction was made from (imu.len() + 1; per segment the INS
     /// state mechanized with the raw samples, for `nav`).
     pub states: Vec<NavState>,
+    /// For `nav`: the INS solution mechanized from the de-noised output, every
+    /// epoch (the same steps a later mechanization of `imu` would take, so the
+    /// engine reuses it); empty for `reference`.
+    pub advanced: Vec<NavState>,
 }
 
 fn t0(imu: &ImuSeries) -> f64 {
@@ -155,6 +159,7 @@ pub fn with_reference(m: &AxisMethods, imu: &ImuSeries, frame: &NavFrame) -> Res
         reports,
         prediction,
         states: frame.reference.to_vec(),
+        advanced: Vec::new(),
     })
 }
 
@@ -175,6 +180,8 @@ pub fn with_nav(m: &AxisMethods, imu: &ImuSeries, frame: &NavFrame) -> Result<Co
     let mut states = Vec::with_capacity(n + 1);
     let mut state = *frame.initial;
     states.push(state);
+    let mut advanced = Vec::with_capacity(n + 1);
+    advanced.push(state);
     let mut seg_states = Vec::new();
     for (a, len) in m.segmentation.bounds(n, fs) {
         let b = a + len;
@@ -204,6 +211,7 @@ pub fn with_nav(m: &AxisMethods, imu: &ImuSeries, frame: &NavFrame) -> Result<Co
         }
         for k in a..b {
             state = nav::step(earth, &state, out.gyro(k), out.acc(k), dt);
+            advanced.push(state);
         }
     }
     Ok(Compensated {
@@ -211,6 +219,7 @@ pub fn with_nav(m: &AxisMethods, imu: &ImuSeries, frame: &NavFrame) -> Result<Co
         reports,
         prediction,
         states,
+        advanced,
     })
 }
 

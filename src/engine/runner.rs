@@ -2,7 +2,7 @@
 //! and metrics; and the result tables built from a batch of runs.
 
 use crate::axis::Axis;
-use crate::denoise::{AxisMethods, NavFrame, SegmentDetail, SegmentReport};
+use crate::denoise::{AxisMethods, Compensate, NavFrame, SegmentDetail, SegmentReport, compensate};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
 use crate::engine::metrics::{EpochError, NavMetrics, epoch_error, improvement_pct, rmse};
@@ -163,7 +163,15 @@ impl Prepared {
             initial: &reference.states[0],
             reference: &reference.states,
         };
-        let (imu, reports) = m.apply(noisy, Some(&frame))?;
+        // With `nav` the compensation already mechanized the de-noised output
+        // from the initial state: the metric pass reuses that solution.
+        let (imu, reports, solved) = if m.compensate == Compensate::Nav {
+            let c = compensate::with_nav(m, noisy, &frame)?;
+            (c.imu, c.reports, Some(c.advanced))
+        } else {
+            let (imu, reports) = m.apply(noisy, Some(&frame))?;
+            (imu, reports, None)
+        };
         let fos_terms = fos_rows(&reports);
         let rmse = std::array::from_fn(|i| rmse(&imu.axes[i], &reference.imu.axes[i]));
         let keep = ctx.keep;
@@ -173,13 +181,18 @@ impl Prepared {
             None => {
                 // Positions come from the same mechanization pass, for kept runs only.
                 let mut positions = Vec::new();
-                let errors = self.errors(
-                    reference,
-                    &reference.states[0],
-                    &imu,
-                    0,
-                    keep.then_some(&mut positions),
-                );
+                let errors = match &solved {
+                    Some(states) => {
+                        self.errors_of(reference, states, keep.then_some(&mut positions))
+                    }
+                    None => self.errors(
+                        reference,
+                        &reference.states[0],
+                        &imu,
+                        0,
+                        keep.then_some(&mut positions),
+                    ),
+                };
                 for &(k0, k1) in &self.outages {
                     let e = self.errors(
                         reference,
@@ -242,6 +255,25 @@ impl Prepared {
             }
         });
         out
+    }
+
+    /// Errors of an already mechanized solution (one state per epoch from epoch 0).
+    fn errors_of(
+        &self,
+        reference: &Reference,
+        states: &[NavState],
+        mut positions: Option<&mut Vec<(f64, f64, f64)>>,
+    ) -> Vec<EpochError> {
+        states
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                if let Some(p) = positions.as_deref_mut() {
+                    p.push((s.lat_rad, s.lon_rad, s.h_m));
+                }
+                epoch_error(&self.earth, &reference.states[k], s)
+            })
+            .collect()
     }
 
     /// Run `imu` through the closed-loop INS/GPS filter with GPS withheld in
