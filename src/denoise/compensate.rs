@@ -200,6 +200,12 @@ pub fn with_nav(m: &AxisMethods, imu: &ImuSeries, frame: &NavFrame) -> Result<Co
                 .map(|k| imu.axes[ai][k] - prediction.axes[ai][k])
                 .collect();
             let (y, detail) = m.per_axis[ai].denoise_segment(&residual, fs)?;
+            if y.len() != len {
+                return Err(Error::Input(format!(
+                    "de-noiser returned {} samples for a segment of {len}",
+                    y.len()
+                )));
+            }
             for (i, v) in y.into_iter().enumerate() {
                 out.axes[ai][a + i] = v + prediction.axes[ai][a + i];
             }
