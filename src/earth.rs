@@ -1,4 +1,4 @@
-//! WGS84 Earth model (DESIGN.md §3): radii, normal gravity, Earth and transport rates in ENU.
+//! WGS84 Earth model (docs/design.md §3): radii, normal gravity, Earth and transport rates in ENU.
 
 use nalgebra::Vector3;
 
@@ -9,7 +9,7 @@ pub const E2: f64 = 0.006_694_379_990_14;
 /// Earth rotation rate, rad/s.
 pub const OMEGA_E: f64 = 7.292_115e-5;
 
-// Normal gravity coefficients (DESIGN.md §3).
+// Normal gravity coefficients (docs/design.md §3).
 const G_A1: f64 = 9.780_326_771_4;
 const G_A2: f64 = 0.005_279_041_4;
 const G_A3: f64 = 0.000_023_271_8;
@@ -53,7 +53,7 @@ impl Earth {
         self.gravity_sin2(s * s, h)
     }
 
-    /// Normal gravity from sin²φ and height `h`, m/s² (DESIGN.md §3 series).
+    /// Normal gravity from sin²φ and height `h`, m/s² (docs/design.md §3 series).
     #[inline]
     pub fn gravity_sin2(&self, s2: f64, h: f64) -> f64 {
         G_A1 * (1.0 + G_A2 * s2 + G_A3 * s2 * s2) + (G_A4 + G_A5 * s2) * h + G_A6 * h * h

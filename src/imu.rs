@@ -5,7 +5,7 @@ use crate::axis::Axis;
 /// Six-axis IMU samples at a fixed rate, in SI units.
 ///
 /// Sample k is the mean rate (rad/s) or mean specific force (m/s²) over
-/// [t_k, t_k + Δt], so the increment is `sample · Δt` (DESIGN.md §2).
+/// [t_k, t_k + Δt], so the increment is `sample · Δt` (docs/design.md §2).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImuSeries {
     /// Sample rate in Hz.

@@ -1,6 +1,6 @@
 //! insbench: simulation and benchmark suite for de-noising inertial sensors.
 //!
-//! The modules follow the pipeline of `../shared/DESIGN.md` §1:
+//! The modules follow the pipeline of `docs/design.md` §1:
 //! scenario → motion → reference trajectory and IMU (nav) → sensor errors →
 //! de-noisers → mechanization → metrics → Parquet (io) → report.
 

@@ -125,7 +125,7 @@ fn acceptance_threshold_stops_the_search() {
 /// Eq. 22 with a constant fitted first: the search stops at the first pair
 /// whose Q is below (4/N)·MSE, which the rule-free run confirms. Few
 /// candidates (FFT bins up to 1 Hz): with thousands the maximum noise Q
-/// passes eq. 22 for many terms (DESIGN §7 pitfalls).
+/// passes eq. 22 for many terms (docs/design.md §7 pitfalls).
 #[test]
 fn white_noise_test_stops_the_search() {
     let comps = [(0.4, 1.0, 0.0), (0.8, 0.5, 1.0)];

@@ -11,7 +11,7 @@ use insbench::scenario::Scenario;
 use insbench::sensors::{self, ErrorModel};
 
 /// A 4-minute TG-6000 drive at 75 Hz: start at rest, pull away, four turns,
-/// speed changes, a stop and a restart (windowed sinusoids, DESIGN.md §5).
+/// speed changes, a stop and a restart (windowed sinusoids, docs/design.md §5).
 const SCENARIO: &str = r#"
 name = "kf-consistency"
 sample_rate_hz = 75.0

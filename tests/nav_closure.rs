@@ -1,5 +1,5 @@
 //! Closure: mechanizing the reference IMU from the true initial state
-//! reproduces the reference trajectory (DESIGN.md §4, issue 2 "Must show").
+//! reproduces the reference trajectory (docs/design.md §4, issue 2 "Must show").
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -17,7 +17,7 @@ fn paper_text() -> String {
     std::fs::read_to_string(paper_path()).unwrap()
 }
 
-/// Horizontal error e_H = √[(Δφ(R_M+h))² + (Δλ(R_N+h)cos φ)²] (DESIGN.md §9).
+/// Horizontal error e_H = √[(Δφ(R_M+h))² + (Δλ(R_N+h)cos φ)²] (docs/design.md §9).
 fn horizontal_error(a: &NavState, b: &NavState) -> f64 {
     let (rm, rn) = Earth::default().radii(b.lat_rad);
     let dn = (a.lat_rad - b.lat_rad) * (rm + b.h_m);

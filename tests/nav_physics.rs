@@ -11,7 +11,7 @@ use insbench::motion::{self, Reference};
 use insbench::nav::{self, NavState};
 use insbench::scenario::Scenario;
 
-/// DESIGN.md §3 constants, restated here so the test does not trust the code under test.
+/// docs/design.md §3 constants, restated here so the test does not trust the code under test.
 const OMEGA_E: f64 = 7.292_115e-5;
 const WGS_A: f64 = 6_378_137.0;
 const WGS_E2: f64 = 0.006_694_379_990_14;
@@ -179,7 +179,7 @@ fn convergence_scenario(fs: f64, rotation: bool) -> String {
     t
 }
 
-/// Continuous-time gyro and specific force at time t (DESIGN.md §4):
+/// Continuous-time gyro and specific force at time t (docs/design.md §4):
 /// ω_ib^b = ω_lb^b + Cᵀ(ω_ie + ω_el), f^b = Cᵀ(v̇ + (2ω_ie + ω_el)×v − g^l),
 /// with C = Rz(−A)Rx(p)Ry(r) so ω_lb^b = Ry(r)ᵀ[Rx(p)ᵀ(0,0,−Ȧ) + (ṗ,0,0)] + (0,ṙ,0).
 fn continuous_imu(t: f64, lat: f64, h: f64, rotation: bool) -> (Vector3<f64>, Vector3<f64>) {
@@ -244,7 +244,7 @@ fn continuous_error(fs: f64, rotation: bool) -> (f64, f64) {
 
 #[test]
 fn reference_imu_converges_to_continuous_physics_at_second_order() {
-    // Non-rotating Earth: DESIGN.md §4 evaluates the Coriolis term at v_k, an
+    // Non-rotating Earth: docs/design.md §4 evaluates the Coriolis term at v_k, an
     // O(Δt) term of size ω_e|v̇|Δt that would blur the second-order ratio;
     // the rotating case is bounded separately below.
     let fss = [25.0, 50.0, 100.0];

@@ -156,7 +156,7 @@ fn faithful_setup_neither_method_removes_the_drift() {
     let r = results(&scenario_text());
     for metric in ["max_horiz_err_m", "mean_horiz_err_m"] {
         let nsy = median(&r("NSY", metric));
-        // Calibrated NSY level (DESIGN.md §10): the paper's 204 m max; measured 204.2 m
+        // Calibrated NSY level (docs/design.md §10): the paper's 204 m max; measured 204.2 m
         // median over 100 runs. The 20-run median must stay in a broad band around it.
         if metric == "max_horiz_err_m" {
             assert!((120.0..=320.0).contains(&nsy), "NSY median max {nsy} m");

@@ -1,4 +1,4 @@
-//! Statistics of the generated errors against their closed forms (DESIGN.md §6).
+//! Statistics of the generated errors against their closed forms (docs/design.md §6).
 
 use insbench::axis::Axis;
 use insbench::imu::ImuSeries;

@@ -174,7 +174,7 @@ fn reports_one_threshold_per_level() {
     assert_eq!(
         thresholds.len(),
         7,
-        "DESIGN.md §8: max level of db3 at N = 1125 is 7"
+        "docs/design.md §8: max level of db3 at N = 1125 is 7"
     );
 }
 

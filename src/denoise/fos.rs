@@ -1,11 +1,11 @@
-//! Fast Orthogonal Search de-noiser (paper §2–§3, DESIGN.md §7).
+//! Fast Orthogonal Search de-noiser (paper §2–§3, docs/design.md §7).
 //!
 //! One segment is modelled as a constant plus a few sinusoids chosen from a
 //! grid of candidate frequencies (high resolution fs/(N·R) inside a band,
 //! optionally FFT resolution fs/N outside it), each fitted as a cos/sin pair.
 //! The output is the model synthesised from the terms inside the synthesis
 //! range. Correlations with y come from one zero-padded real FFT of length
-//! L = N·R; candidate cross-products from the closed forms of DESIGN §7.
+//! L = N·R; candidate cross-products from the closed forms of docs/design.md §7.
 
 /// Define `fn` so that, on x86-64 CPUs with AVX2, its body runs compiled for
 /// AVX2 (docs/fos-fast-path.md): the same IEEE operations element by element,

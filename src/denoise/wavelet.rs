@@ -1,4 +1,4 @@
-//! Wavelet de-noiser with MATLAB `wden` semantics (DESIGN.md §8).
+//! Wavelet de-noiser with MATLAB `wden` semantics (docs/design.md §8).
 //!
 //! The paper (Noureldin et al. 2012, §4 and Table 1) de-noises each 15 s
 //! segment with Daubechies wavelets, soft thresholding and SURE thresholds
@@ -39,7 +39,7 @@ impl Daubechies {
             return None;
         }
         let dec_lo = filters::DEC_LO[order - 1].to_vec();
-        // Quadrature-mirror relations used by PyWavelets (DESIGN.md §8):
+        // Quadrature-mirror relations used by PyWavelets (docs/design.md §8):
         // rec_lo = reversed dec_lo, dec_hi[k] = (−1)^(k+1) rec_lo[k], rec_hi = reversed dec_hi.
         let rec_lo: Vec<f64> = dec_lo.iter().rev().copied().collect();
         let dec_hi: Vec<f64> = rec_lo
@@ -460,7 +460,7 @@ fn default_rescaling() -> String {
     "one".into()
 }
 
-/// Wavelet de-noiser with MATLAB `wden` semantics (DESIGN.md §8).
+/// Wavelet de-noiser with MATLAB `wden` semantics (docs/design.md §8).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Wavelet {
     wavelet: Daubechies,
@@ -722,7 +722,7 @@ mod tests {
 
     #[test]
     fn max_level_matches_design_examples() {
-        // DESIGN.md §8: N = 1125 gives db3 → 7, db1 → 10.
+        // docs/design.md §8: N = 1125 gives db3 → 7, db1 → 10.
         assert_eq!(max_level(1125, 6), 7);
         assert_eq!(max_level(1125, 2), 10);
         assert_eq!(max_level(1024, 2), 10);

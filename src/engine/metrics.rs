@@ -1,4 +1,4 @@
-//! Navigation and signal metrics against the reference (DESIGN.md §9), and
+//! Navigation and signal metrics against the reference (docs/design.md §9), and
 //! the statistics that summarise them over Monte Carlo runs.
 
 use crate::earth::Earth;
@@ -35,7 +35,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 
 /// Compare an estimated state with the reference state.
 ///
-/// e_H = √[(Δφ(R_M+h))² + (Δλ(R_N+h)cos φ)²] at the reference position (DESIGN.md §9).
+/// e_H = √[(Δφ(R_M+h))² + (Δλ(R_N+h)cos φ)²] at the reference position (docs/design.md §9).
 pub fn epoch_error(earth: &Earth, reference: &NavState, est: &NavState) -> EpochError {
     let (rm, rn) = earth.radii(reference.lat_rad);
     let h = reference.h_m;

@@ -1,6 +1,6 @@
 //! Evaluation engine: Monte Carlo runs of every method on the same noise
 //! realisation, metrics against the reference, chunked Parquet results with
-//! resume, sharding and merging (DESIGN.md §1, §9).
+//! resume, sharding and merging (docs/design.md §1, §9).
 
 pub mod metrics;
 pub mod registry;

@@ -94,7 +94,7 @@ pub struct FilterConfig {
     /// Rate of the covariance propagation, Hz; absent = every IMU sample.
     ///
     /// Default 10 Hz: the error dynamics change with the vehicle motion, whose
-    /// energy lies below 0.6 Hz (DESIGN.md §5), and the fastest error mode the
+    /// energy lies below 0.6 Hz (docs/design.md §5), and the fastest error mode the
     /// 15 states carry (the Schuler and Earth-rate couplings aside, which are
     /// far slower) is the attitude-to-velocity coupling −[f×]ε through that
     /// motion. Over 0.1 s the interval-averaged F with a second-order Φ
@@ -278,7 +278,7 @@ impl ErrorStateEkf {
         let mut j_ie = Matrix3::zeros();
         j_ie[(1, 1)] = -we * sl / rmh;
         j_ie[(2, 1)] = we * cl / rmh;
-        // ∂ω_el/∂δv (DESIGN.md §3 transport rate).
+        // ∂ω_el/∂δv (docs/design.md §3 transport rate).
         let mut j_el = Matrix3::zeros();
         j_el[(1, 0)] = 1.0 / rnh;
         j_el[(2, 0)] = sl / (cl * rnh);

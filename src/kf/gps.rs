@@ -178,7 +178,7 @@ pub fn rng(seed: u64, run: u64, id: u64) -> ChaCha8Rng {
 ///
 /// A fix is taken at the nearest IMU epoch. Noise per ENU axis is white or,
 /// with `correlation_time_s`, a stationary first-order Gauss–Markov sequence
-/// (exact discretisation, DESIGN.md §6). Deterministic in (seed, run).
+/// (exact discretisation, docs/design.md §6). Deterministic in (seed, run).
 pub fn simulate(
     cfg: &GpsConfig,
     earth: &Earth,

@@ -2,7 +2,7 @@
 //! closed-loop 15-state error-state Kalman filter in ENU, and the aided run of
 //! an IMU series with GPS outages.
 //!
-//! Conventions (DESIGN.md §2): ENU local frame, body x-right/y-forward/z-up, SI
+//! Conventions (docs/design.md §2): ENU local frame, body x-right/y-forward/z-up, SI
 //! units. Error states are "estimate − truth":
 //! - δr: position error in local ENU **metres** (east, north, up), so the
 //!   position measurement matrix is the identity and P reads directly in m²;

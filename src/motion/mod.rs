@@ -1,4 +1,4 @@
-//! Vehicle motion from windowed sinusoids (DESIGN.md §5) and the reference
+//! Vehicle motion from windowed sinusoids (docs/design.md §5) and the reference
 //! trajectory and error-free IMU built from it.
 //!
 //! Each channel is a sum of manoeuvres a·w((t − t0)/T)·sin(2πf(t − t0) + φ0).
@@ -93,7 +93,7 @@ impl InitialConfig {
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Window {
-    /// w(u) = sin²(πu) (DESIGN.md §5 default).
+    /// w(u) = sin²(πu) (docs/design.md §5 default).
     #[default]
     Hann,
     /// Flat top with cosine tapers of total fraction `tukey_alpha` (α = 0 rect, α = 1 Hann).

@@ -1,7 +1,7 @@
-//! Strapdown navigation in ENU on WGS84 (DESIGN.md §2 and §4): attitude
+//! Strapdown navigation in ENU on WGS84 (docs/design.md §2 and §4): attitude
 //! conversions, the second-order forward step and its exact inverse.
 //!
-//! The forward step is the explicitly invertible scheme of DESIGN.md §4; the
+//! The forward step is the explicitly invertible scheme of docs/design.md §4; the
 //! reference IMU is produced by [`inverse_step`], so mechanizing it from the
 //! true initial state reproduces the reference trajectory to rounding error.
 
@@ -47,7 +47,7 @@ impl NavState {
         }
     }
 
-    /// Roll, pitch, azimuth (rad) of the attitude (DESIGN.md §2).
+    /// Roll, pitch, azimuth (rad) of the attitude (docs/design.md §2).
     ///
     /// Roll in (−π, π], pitch in [−π/2, π/2], azimuth in [0, 2π).
     pub fn euler(&self) -> (f64, f64, f64) {
@@ -55,7 +55,7 @@ impl NavState {
     }
 }
 
-/// R_b^l from roll r, pitch p, azimuth A (DESIGN.md §2); equals Rz(−A)·Rx(p)·Ry(r).
+/// R_b^l from roll r, pitch p, azimuth A (docs/design.md §2); equals Rz(−A)·Rx(p)·Ry(r).
 pub fn dcm_from_euler(roll: f64, pitch: f64, azimuth: f64) -> Matrix3<f64> {
     let (sr, cr) = roll.sin_cos();
     let (sp, cp) = pitch.sin_cos();
@@ -73,7 +73,7 @@ pub fn dcm_from_euler(roll: f64, pitch: f64, azimuth: f64) -> Matrix3<f64> {
     )
 }
 
-/// Roll, pitch, azimuth (rad) of R_b^l (DESIGN.md §2).
+/// Roll, pitch, azimuth (rad) of R_b^l (docs/design.md §2).
 ///
 /// Pitch uses atan2(R32, hypot(R31, R33)) rather than asin(R32): the same
 /// angle, but without asin's loss of accuracy near ±π/2.
@@ -112,12 +112,12 @@ fn local(earth: &Earth, s: &NavState) -> Local {
     };
     let v = &s.vel_enu;
     let rnh = rn + s.h_m;
-    // ω_el (DESIGN.md §3); tan φ = sin φ / cos φ reuses the sine already taken.
+    // ω_el (docs/design.md §3); tan φ = sin φ / cos φ reuses the sine already taken.
     let w_el = Vector3::new(-v.y / (rm + s.h_m), v.x / rnh, v.x * sl / (cl * rnh));
     Local { rm, w_ie, w_el, g }
 }
 
-/// Trapezoid position update (DESIGN.md §4 step 3): h first, then φ with h̄,
+/// Trapezoid position update (docs/design.md §4 step 3): h first, then φ with h̄,
 /// then λ with φ̄ and h̄. R_M is taken at φ_k (`rm0`) to keep the step explicit.
 #[inline(always)]
 fn position_update(
@@ -164,7 +164,7 @@ fn reorthonormalize(c: &Matrix3<f64>) -> Matrix3<f64> {
 
 /// One forward mechanization step over Δt with mean rates `gyro` (rad/s) and specific force `acc` (m/s²).
 ///
-/// DESIGN.md §4: Δθ = ω̃Δt, Δv = f̃Δt, ζ = ω_il(p_k, v_k)Δt;
+/// docs/design.md §4: Δθ = ω̃Δt, Δv = f̃Δt, ζ = ω_il(p_k, v_k)Δt;
 /// C_{k+1} = Exp(−[ζ×]) C_k Exp([Δθ×]);
 /// v_{k+1} = v_k + C_½Δv − (2ω_ie + ω_el)×v_kΔt + g(p_k)Δt with
 /// C_½ = Exp(−[ζ/2×]) C_k Exp([Δθ/2×]); trapezoid position update.
@@ -222,7 +222,7 @@ pub fn mechanize(earth: &Earth, init: &NavState, imu: &ImuSeries) -> Vec<NavStat
 
 /// Exact inverse of [`step`]: the (gyro, acc) mean-rate sample that takes `s0` to `s1` in Δt.
 ///
-/// DESIGN.md §4: Δθ = Log(C_kᵀ Exp([ζ×]) C_{k+1}),
+/// docs/design.md §4: Δθ = Log(C_kᵀ Exp([ζ×]) C_{k+1}),
 /// Δv = C_½ᵀ(v_{k+1} − v_k + (2ω_ie + ω_el)×v_kΔt − gΔt). The positions of
 /// `s1` are not used: they must follow from the velocities by [`position_step`].
 #[inline]
@@ -292,7 +292,7 @@ mod tests {
         let (r, p, a) = (0.3, -0.2, 2.5);
         let c = dcm_from_euler(r, p, a);
         assert!((c - rz(-a) * rx(p) * ry(r)).abs().max() < 1e-15);
-        // Body y (forward) in ENU is [sin A cos p, cos A cos p, sin p] (DESIGN.md §5).
+        // Body y (forward) in ENU is [sin A cos p, cos A cos p, sin p] (docs/design.md §5).
         let fwd = c * Vector3::y();
         let want = Vector3::new(a.sin() * p.cos(), a.cos() * p.cos(), p.sin());
         assert!((fwd - want).norm() < 1e-15);

@@ -241,7 +241,7 @@ impl Drive {
         let w = Vector3::new(mean(0), mean(1), mean(2));
         let (v, _) = head.vel.expect("a moving fix has velocity");
         let azimuth = v[0].atan2(v[1]);
-        // f_b = C_blᵀ(0, 0, g) at rest (DESIGN's body x right, y forward, z up).
+        // f_b = C_blᵀ(0, 0, g) at rest (docs/design.md §2: body x right, y forward, z up).
         let pitch = f.y.atan2(f.x.hypot(f.z));
         let roll = (-f.x).atan2(f.z);
         let (p, vel) = self.fix_at(t0, use_q).ok_or_else(|| Error::Data {

@@ -10,7 +10,7 @@ use crate::error::Result;
 use crate::io::Column;
 
 /// East/north metres of (lat, lon, h) relative to (lat0, lon0, h0), using the curvature radii at
-/// the start point: x_E = Δλ (R_N + h0) cos φ0, x_N = Δφ (R_M + h0) (DESIGN.md §9's e_H).
+/// the start point: x_E = Δλ (R_N + h0) cos φ0, x_N = Δφ (R_M + h0) (docs/design.md §9's e_H).
 pub fn east_north(lat0: f64, lon0: f64, h0: f64, lat: f64, lon: f64) -> (f64, f64) {
     let (rm, rn) = Earth::default().radii(lat0);
     (

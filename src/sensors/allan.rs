@@ -76,20 +76,20 @@ pub fn allan_deviation(samples: &[f64], fs_hz: f64) -> Result<Vec<AllanPoint>> {
     Ok(points)
 }
 
-/// White noise of density N: σ_A(T) = N/√T (DESIGN.md §6).
+/// White noise of density N: σ_A(T) = N/√T (docs/design.md §6).
 pub fn white_adev(density: f64, tau_s: f64) -> f64 {
     density / tau_s.sqrt()
 }
 
 /// First-order Gauss–Markov (σ, τ_c): σ_A²(T) = (2σ²τ_c/T)[1 − (τ_c/2T)(3 − 4e^{−T/τ_c} + e^{−2T/τ_c})]
-/// (DESIGN.md §6; peak 0.6174σ at T = 1.893τ_c).
+/// (docs/design.md §6; peak 0.6174σ at T = 1.893τ_c).
 pub fn gauss_markov_adev(sigma: f64, tau_c: f64, tau_s: f64) -> f64 {
     let r = tau_s / tau_c;
     let bracket = 1.0 - (3.0 - 4.0 * (-r).exp() + (-2.0 * r).exp()) / (2.0 * r);
     (2.0 * sigma * sigma / r * bracket).sqrt()
 }
 
-/// Rate random walk K: σ_A(T) = K√(T/3) (DESIGN.md §6).
+/// Rate random walk K: σ_A(T) = K√(T/3) (docs/design.md §6).
 pub fn rrw_adev(k: f64, tau_s: f64) -> f64 {
     k * (tau_s / 3.0).sqrt()
 }
@@ -312,7 +312,7 @@ mod tests {
 
     #[test]
     fn gm_closed_form_peak() {
-        // DESIGN.md §6: peak 0.6174σ at T = 1.893τ.
+        // docs/design.md §6: peak 0.6174σ at T = 1.893τ.
         let v = gauss_markov_adev(1.0, 1.0, 1.893);
         assert!((v - 0.6174).abs() < 1e-3, "{v}");
         assert!(gauss_markov_adev(1.0, 1.0, 1.7) < v && gauss_markov_adev(1.0, 1.0, 2.1) < v);

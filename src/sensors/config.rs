@@ -31,7 +31,7 @@ pub struct Sourced<T> {
     pub source: String,
 }
 
-/// Cross-axis coupling in mrad, DESIGN.md §6.
+/// Cross-axis coupling in mrad, docs/design.md §6.
 ///
 /// Row i holds the coupling of the triad's true x, y, z into sensed axis i:
 /// ỹᵢ += Σⱼ mᵢⱼ yⱼ (j ≠ i; the diagonal must be 0, scale factor is separate).

@@ -1,4 +1,4 @@
-//! Applying an [`ErrorModel`] to a reference IMU series, DESIGN.md §6:
+//! Applying an [`ErrorModel`] to a reference IMU series, docs/design.md §6:
 //! ỹ = (1 + s)·y + m·(cross-axis) + b₀ + b_GM(t) + b_RW(t) + w(t), then
 //! saturation at the input range, then quantisation of the increment.
 

@@ -1,4 +1,4 @@
-//! First-order Gauss–Markov process with exact discretisation, DESIGN.md §6.
+//! First-order Gauss–Markov process with exact discretisation, docs/design.md §6.
 
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};

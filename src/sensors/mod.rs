@@ -1,4 +1,4 @@
-//! Sensor error models (DESIGN.md §6) and the built-in IMU profiles.
+//! Sensor error models (docs/design.md §6) and the built-in IMU profiles.
 //!
 //! - [`ImuErrorConfig`]: the scenario's `[imu]` table (profile + overrides) → [`ErrorModel`].
 //! - [`corrupt`] / [`corrupt_with_truth`]: reference IMU → noisy IMU (and its bias), seeded.

@@ -1,4 +1,4 @@
-//! Rate random walk (a bias that integrates white noise), DESIGN.md §6.
+//! Rate random walk (a bias that integrates white noise), docs/design.md §6.
 
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};

@@ -1,5 +1,5 @@
 //! Counter-based random streams: one independent ChaCha8 stream per
-//! (master seed, run, axis, error term), DESIGN.md §6.
+//! (master seed, run, axis, error term), docs/design.md §6.
 //!
 //! The key is built from (seed, run) and the ChaCha nonce (`set_stream`) from
 //! (axis, term). A stream's output therefore depends on nothing else: not on the

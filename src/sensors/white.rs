@@ -1,4 +1,4 @@
-//! White measurement noise (angle / velocity random walk), DESIGN.md §6.
+//! White measurement noise (angle / velocity random walk), docs/design.md §6.
 
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -7,7 +7,7 @@ use rand_distr::{Distribution, StandardNormal};
 /// (rad/s/√Hz = rad/√s, or m/s²/√Hz = m/s/√s) sampled at `fs_hz`.
 ///
 /// A sample is the mean over Δt of a white process of two-sided PSD N², whose
-/// variance is N²/Δt = N²·fs (IEEE Std 952-1997, Annex C; DESIGN.md §6).
+/// variance is N²/Δt = N²·fs (IEEE Std 952-1997, Annex C; docs/design.md §6).
 pub fn sigma_per_sample(density: f64, fs_hz: f64) -> f64 {
     density * fs_hz.sqrt()
 }

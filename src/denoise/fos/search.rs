@@ -1,4 +1,4 @@
-//! The orthogonal search itself (paper eqs. 9–22, DESIGN §7), on candidates
+//! The orthogonal search itself (paper eqs. 9–22, docs/design.md §7), on candidates
 //! whose correlations come from one FFT and the closed-form tables.
 //!
 //! Candidate functions are cos and sin at grid frequencies ω_k = 2πk/L. For
@@ -184,7 +184,7 @@ impl<'a> Search<'a> {
     }
 
     /// The collinearity guard: the part of p_m orthogonal to the model must
-    /// keep a relative share of its energy (DESIGN §7 pitfalls).
+    /// keep a relative share of its energy (docs/design.md §7 pitfalls).
     #[inline]
     fn usable(&self, dd: f64, p2: f64) -> bool {
         p2 > 0.0 && dd > 0.0 && dd >= self.floor * p2
@@ -278,7 +278,7 @@ impl<'a> Search<'a> {
             let km = c.k as isize;
             let a = wrap(km - kf, l);
             let b = wrap(km + kf, l);
-            // Product-to-sum identities (DESIGN §7) on the tabulated S_c, S_s.
+            // Product-to-sum identities (docs/design.md §7) on the tabulated S_c, S_s.
             if f_sin {
                 xc[m] = 0.5 * (t.ss[b] - t.ss[a]);
                 xs[m] = if c.has_sin {

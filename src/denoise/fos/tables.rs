@@ -71,7 +71,7 @@ impl Tables {
         sc[0] = 1.0;
         for j in 1..l {
             let j = j as i64;
-            // Dirichlet kernel (DESIGN §7): Σ_{n<N} e^{iθn} = sin(Nθ/2)/sin(θ/2)·e^{i(N−1)θ/2},
+            // Dirichlet kernel (docs/design.md §7): Σ_{n<N} e^{iθn} = sin(Nθ/2)/sin(θ/2)·e^{i(N−1)θ/2},
             // θ = 2πj/L. sin(θ/2) = sin(πj/L) ≠ 0 for 0 < j < L, so only j = 0 (θ ≡ 0)
             // needs the limit S_c = N, S_s = 0, set above.
             let ratio = sin_pi_frac(j * ni, li) / sin_pi_frac(j, li);
