@@ -446,149 +446,204 @@ pub const TABLES: [&str; 6] = [
 
 /// Build the result tables of a batch of runs (rows ordered by run, then method).
 pub fn tables(p: &Prepared, seed: u64, outputs: &[RunOutput]) -> Vec<Table> {
-    let name = &p.scenario.name;
-    let mut runs = TableBuilder::default();
-    let mut outages = TableBuilder::default();
-    let mut fos = TableBuilder::default();
-    let mut errors = TableBuilder::default();
-    let mut outage_errors = TableBuilder::default();
-    let mut signals = TableBuilder::default();
+    let mut t: [TableBuilder; 6] = Default::default();
     let dt = 1.0 / p.scenario.sample_rate_hz;
     for out in outputs {
         let base = p.baseline.map(|b| &out.methods[b]);
         for (mi, m) in out.methods.iter().enumerate() {
-            let label = &p.methods[mi].label;
-            let kind = &p.methods[mi].kind;
-            let r = &mut runs;
-            r.str("scenario", name);
-            r.int("run", out.run as i64);
-            r.u64("seed", seed);
-            r.str("method", label);
-            r.str("kind", kind);
-            r.str("compensate", p.methods[mi].compensate.name());
-            for metric in RUN_METRICS {
-                r.opt(metric.name, (metric.value)(m));
-            }
-            for metric in RUN_METRICS {
-                if let Some(col) = metric.improvement {
-                    let b = base.and_then(|b| (metric.value)(b));
-                    r.opt(
-                        col,
-                        b.zip((metric.value)(m))
-                            .and_then(|(b, x)| improvement_pct(b, x)),
-                    );
-                }
-            }
-            r.str("outage_mode", p.scenario.evaluation.outage_mode.name());
-            r.end_row();
-
-            for (oi, o) in m.outages.iter().enumerate() {
-                let w = &p.scenario.evaluation.outages[oi];
-                let b = base.map(|b| &b.outages[oi]);
-                let t = &mut outages;
-                t.str("scenario", name);
-                t.int("run", out.run as i64);
-                t.str("method", label);
-                t.int("outage", oi as i64);
-                t.f("start_s", w.start_s);
-                t.f("duration_s", w.duration_s);
-                t.f("max_horiz_err_m", o.horiz.max);
-                t.f("mean_horiz_err_m", o.horiz.mean);
-                t.f("final_horiz_err_m", o.horiz.last);
-                t.f("max_vert_err_m", o.vert.max);
-                t.f("max_vel_err_mps", o.vel.max);
-                t.f("max_att_err_rad", o.att.max);
-                t.opt(
-                    "improvement_max_horiz_pct",
-                    b.and_then(|b| improvement_pct(b.horiz.max, o.horiz.max)),
-                );
-                t.opt(
-                    "improvement_mean_horiz_pct",
-                    b.and_then(|b| improvement_pct(b.horiz.mean, o.horiz.mean)),
-                );
-                t.opt(
-                    "improvement_final_horiz_pct",
-                    b.and_then(|b| improvement_pct(b.horiz.last, o.horiz.last)),
-                );
-                t.str("outage_mode", p.scenario.evaluation.outage_mode.name());
-                t.opt(
-                    "kf_final_horiz_sigma_m",
-                    m.kf.as_ref().map(|k| k.outage_end_horiz_sigma_m[oi]),
-                );
-                t.end_row();
-            }
-
-            for row in &m.fos_terms {
-                let t = &mut fos;
-                t.str("scenario", name);
-                t.int("run", out.run as i64);
-                t.str("method", label);
-                t.str("axis", row.axis.name());
-                t.int("segment", row.segment as i64);
-                t.f("segment_start_s", row.start as f64 * dt);
-                t.int("segment_len", row.len as i64);
-                t.int("term", row.term as i64);
-                t.f("freq_hz", row.freq_hz);
-                t.f("amplitude", row.amplitude);
-                t.f("phase_rad", row.phase_rad);
-                t.f("mse_reduction", row.mse_reduction);
-                t.bool("synthesized", row.synthesized);
-                t.str("stop_reason", &row.stop);
-                t.end_row();
-            }
-
+            let c = RowCtx {
+                p,
+                seed,
+                run: out.run,
+                mi,
+                m,
+                base,
+                dt,
+            };
+            runs_row(&mut t[0], &c);
+            outage_rows(&mut t[1], &c);
+            fos_term_rows(&mut t[2], &c);
             if let Some(s) = &m.series {
-                for (k, (e, pos)) in s.errors.iter().zip(&s.positions).enumerate() {
-                    let t = &mut errors;
-                    t.int("run", out.run as i64);
-                    t.str("method", label);
-                    t.f("t_s", k as f64 * dt);
-                    t.f("lat_rad", pos.0);
-                    t.f("lon_rad", pos.1);
-                    t.f("h_m", pos.2);
-                    t.f("horiz_err_m", e.horiz_m);
-                    t.f("vert_err_m", e.vert_m);
-                    t.f("vel_err_mps", e.vel_mps);
-                    t.f("att_err_rad", e.att_rad);
-                    t.f("roll_err_rad", e.roll_rad);
-                    t.f("pitch_err_rad", e.pitch_rad);
-                    t.f("heading_err_rad", e.heading_rad);
-                    t.end_row();
-                }
-                for (oi, series) in s.outage_errors.iter().enumerate() {
-                    let k0 = p.outages[oi].0;
-                    for (k, e) in series.iter().enumerate() {
-                        let t = &mut outage_errors;
-                        t.int("run", out.run as i64);
-                        t.str("method", label);
-                        t.int("outage", oi as i64);
-                        t.f("t_s", (k0 + k) as f64 * dt);
-                        t.f("horiz_err_m", e.horiz_m);
-                        t.f("vert_err_m", e.vert_m);
-                        t.end_row();
-                    }
-                }
-                for k in 0..s.signals.len() {
-                    let t = &mut signals;
-                    t.int("run", out.run as i64);
-                    t.str("method", label);
-                    t.f("t_s", s.signals.t_s[k]);
-                    for axis in Axis::ALL {
-                        t.f(axis.column(), s.signals.axis(axis)[k]);
-                    }
-                    t.end_row();
-                }
+                let [_, _, _, errors, outage_errors, signals] = &mut t;
+                series_rows(errors, outage_errors, signals, s, &c);
             }
         }
     }
-    vec![
-        runs.finish(),
-        outages.finish(),
-        fos.finish(),
-        errors.finish(),
-        outage_errors.finish(),
-        signals.finish(),
-    ]
+    t.map(TableBuilder::finish).into()
+}
+
+/// What the rows of one method in one run share.
+#[derive(Clone, Copy)]
+struct RowCtx<'a> {
+    p: &'a Prepared,
+    seed: u64,
+    run: u64,
+    mi: usize,
+    m: &'a MethodRun,
+    base: Option<&'a MethodRun>,
+    dt: f64,
+}
+
+/// One row of `runs.parquet`: the method's metrics from the registry and their improvements.
+fn runs_row(r: &mut TableBuilder, c: &RowCtx) {
+    let RowCtx {
+        p,
+        seed,
+        run,
+        mi,
+        m,
+        base,
+        ..
+    } = *c;
+    let (name, label) = (&p.scenario.name, &p.methods[mi].label);
+    let kind = &p.methods[mi].kind;
+    r.str("scenario", name);
+    r.int("run", run as i64);
+    r.u64("seed", seed);
+    r.str("method", label);
+    r.str("kind", kind);
+    r.str("compensate", p.methods[mi].compensate.name());
+    for metric in RUN_METRICS {
+        r.opt(metric.name, (metric.value)(m));
+    }
+    for metric in RUN_METRICS {
+        if let Some(col) = metric.improvement {
+            let b = base.and_then(|b| (metric.value)(b));
+            r.opt(
+                col,
+                b.zip((metric.value)(m))
+                    .and_then(|(b, x)| improvement_pct(b, x)),
+            );
+        }
+    }
+    r.str("outage_mode", p.scenario.evaluation.outage_mode.name());
+    r.end_row();
+}
+
+/// The method's rows of `outages.parquet`, one per window.
+fn outage_rows(outages: &mut TableBuilder, c: &RowCtx) {
+    let RowCtx {
+        p,
+        run,
+        mi,
+        m,
+        base,
+        ..
+    } = *c;
+    let (name, label) = (&p.scenario.name, &p.methods[mi].label);
+    for (oi, o) in m.outages.iter().enumerate() {
+        let w = &p.scenario.evaluation.outages[oi];
+        let b = base.map(|b| &b.outages[oi]);
+        let t = &mut *outages;
+        t.str("scenario", name);
+        t.int("run", run as i64);
+        t.str("method", label);
+        t.int("outage", oi as i64);
+        t.f("start_s", w.start_s);
+        t.f("duration_s", w.duration_s);
+        t.f("max_horiz_err_m", o.horiz.max);
+        t.f("mean_horiz_err_m", o.horiz.mean);
+        t.f("final_horiz_err_m", o.horiz.last);
+        t.f("max_vert_err_m", o.vert.max);
+        t.f("max_vel_err_mps", o.vel.max);
+        t.f("max_att_err_rad", o.att.max);
+        t.opt(
+            "improvement_max_horiz_pct",
+            b.and_then(|b| improvement_pct(b.horiz.max, o.horiz.max)),
+        );
+        t.opt(
+            "improvement_mean_horiz_pct",
+            b.and_then(|b| improvement_pct(b.horiz.mean, o.horiz.mean)),
+        );
+        t.opt(
+            "improvement_final_horiz_pct",
+            b.and_then(|b| improvement_pct(b.horiz.last, o.horiz.last)),
+        );
+        t.str("outage_mode", p.scenario.evaluation.outage_mode.name());
+        t.opt(
+            "kf_final_horiz_sigma_m",
+            m.kf.as_ref().map(|k| k.outage_end_horiz_sigma_m[oi]),
+        );
+        t.end_row();
+    }
+}
+
+/// The method's rows of `fos_terms.parquet`.
+fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx) {
+    let RowCtx {
+        p, run, mi, m, dt, ..
+    } = *c;
+    let (name, label) = (&p.scenario.name, &p.methods[mi].label);
+    for row in &m.fos_terms {
+        let t = &mut *fos;
+        t.str("scenario", name);
+        t.int("run", run as i64);
+        t.str("method", label);
+        t.str("axis", row.axis.name());
+        t.int("segment", row.segment as i64);
+        t.f("segment_start_s", row.start as f64 * dt);
+        t.int("segment_len", row.len as i64);
+        t.int("term", row.term as i64);
+        t.f("freq_hz", row.freq_hz);
+        t.f("amplitude", row.amplitude);
+        t.f("phase_rad", row.phase_rad);
+        t.f("mse_reduction", row.mse_reduction);
+        t.bool("synthesized", row.synthesized);
+        t.str("stop_reason", &row.stop);
+        t.end_row();
+    }
+}
+
+/// The per-epoch rows of a kept run: errors, outage errors and signals.
+fn series_rows(
+    errors: &mut TableBuilder,
+    outage_errors: &mut TableBuilder,
+    signals: &mut TableBuilder,
+    s: &Series,
+    c: &RowCtx,
+) {
+    let RowCtx { p, run, mi, dt, .. } = *c;
+    let label = &p.methods[mi].label;
+    for (k, (e, pos)) in s.errors.iter().zip(&s.positions).enumerate() {
+        let t = &mut *errors;
+        t.int("run", run as i64);
+        t.str("method", label);
+        t.f("t_s", k as f64 * dt);
+        t.f("lat_rad", pos.0);
+        t.f("lon_rad", pos.1);
+        t.f("h_m", pos.2);
+        t.f("horiz_err_m", e.horiz_m);
+        t.f("vert_err_m", e.vert_m);
+        t.f("vel_err_mps", e.vel_mps);
+        t.f("att_err_rad", e.att_rad);
+        t.f("roll_err_rad", e.roll_rad);
+        t.f("pitch_err_rad", e.pitch_rad);
+        t.f("heading_err_rad", e.heading_rad);
+        t.end_row();
+    }
+    for (oi, series) in s.outage_errors.iter().enumerate() {
+        let k0 = p.outages[oi].0;
+        for (k, e) in series.iter().enumerate() {
+            let t = &mut *outage_errors;
+            t.int("run", run as i64);
+            t.str("method", label);
+            t.int("outage", oi as i64);
+            t.f("t_s", (k0 + k) as f64 * dt);
+            t.f("horiz_err_m", e.horiz_m);
+            t.f("vert_err_m", e.vert_m);
+            t.end_row();
+        }
+    }
+    for k in 0..s.signals.len() {
+        let t = &mut *signals;
+        t.int("run", run as i64);
+        t.str("method", label);
+        t.f("t_s", s.signals.t_s[k]);
+        for axis in Axis::ALL {
+            t.f(axis.column(), s.signals.axis(axis)[k]);
+        }
+        t.end_row();
+    }
 }
 
 /// Row-wise builder of a [`Table`]: the first row fixes the columns.
