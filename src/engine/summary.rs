@@ -56,8 +56,28 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
     if methods.is_empty() {
         return Err(Error::Input("no runs to summarise".into()));
     }
+    let rows = distribution_rows(scenario, runs, outages, &methods);
+    let mut md = String::new();
+    position_table(&mut md, scenario, runs, &methods);
+    signal_and_attitude(&mut md, runs, &methods);
+    let pair = pair_table(&mut md, scenario, runs, &methods);
+    outage_table(&mut md, outages, &methods);
+    let mut table = rows.finish();
+    let pairs = pair.finish();
+    // Pairwise rows share the long format: metric `win_rate_<metric>`, the opponent in `versus`.
+    table.append(&pairs)?;
+    Ok((table, md))
+}
+
+/// Distribution rows of every run metric and every outage metric, per method.
+fn distribution_rows(
+    scenario: &str,
+    runs: &Table,
+    outages: &Table,
+    methods: &[String],
+) -> SummaryRows {
     let mut rows = SummaryRows::default();
-    for m in &methods {
+    for m in methods {
         for metric in summary_columns() {
             if let Some(d) = Distribution::of(&values(runs, m, metric, None)) {
                 rows.push(scenario, m, metric, &d);
@@ -84,7 +104,11 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
         }
     }
 
-    let mut md = String::new();
+    rows
+}
+
+/// The position table of summary.md (the paper's Table 3 layout).
+fn position_table(md: &mut String, scenario: &str, runs: &Table, methods: &[String]) {
     let n_runs = values(runs, &methods[0], "max_horiz_err_m", None).len();
     let _ = writeln!(md, "# {scenario}: {n_runs} Monte Carlo runs\n");
     let _ = writeln!(
@@ -96,7 +120,7 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
         "| method | max horiz. error (m) | mean horiz. error (m) | final horiz. error (m) | improvement max (%) | improvement mean (%) |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|");
-    for m in &methods {
+    for m in methods {
         let cell = |metric: &str| {
             Distribution::of(&values(runs, m, metric, None)).map_or("–".to_string(), |d| {
                 format!(
@@ -122,9 +146,10 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
             imp("improvement_mean_horiz_pct"),
         );
     }
+}
 
-    signal_and_attitude(&mut md, runs, &methods);
-
+/// The paired win-rate table of summary.md and its rows for summary.parquet.
+fn pair_table(md: &mut String, scenario: &str, runs: &Table, methods: &[String]) -> PairRows {
     let mut pair = PairRows::default();
     if methods.len() > 1 {
         let _ = writeln!(
@@ -132,14 +157,14 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
             "\nPaired win rate: share of runs in which the row method has the smaller error than the column method (max / mean horizontal error).\n"
         );
         let _ = write!(md, "| method |");
-        for b in &methods {
+        for b in methods {
             let _ = write!(md, " vs {b} |");
         }
         let _ = writeln!(md);
         let _ = writeln!(md, "|---|{}", "---|".repeat(methods.len()));
-        for a in &methods {
+        for a in methods {
             let _ = write!(md, "| {a} |");
-            for b in &methods {
+            for b in methods {
                 if a == b {
                     let _ = write!(md, " – |");
                     continue;
@@ -170,6 +195,11 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
         }
     }
 
+    pair
+}
+
+/// The outage-window table of summary.md, when there are windows.
+fn outage_table(md: &mut String, outages: &Table, methods: &[String]) {
     if let Some(Column::I64(o)) = outages.column("outage") {
         let n_out = o.iter().copied().max().map_or(0, |x| x + 1);
         if n_out > 0 {
@@ -189,7 +219,7 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
             }
             let _ = writeln!(md);
             let _ = writeln!(md, "|---|{}", "---|".repeat(n_out as usize));
-            for m in &methods {
+            for m in methods {
                 let _ = write!(md, "| {m} |");
                 for i in 0..n_out {
                     let med = |metric: &str| {
@@ -207,11 +237,6 @@ pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table
             }
         }
     }
-    let mut table = rows.finish();
-    let pairs = pair.finish();
-    // Pairwise rows share the long format: metric `win_rate_<metric>`, the opponent in `versus`.
-    table.append(&pairs)?;
-    Ok((table, md))
 }
 
 /// Three significant figures in the shown unit.
