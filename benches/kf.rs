@@ -92,18 +92,18 @@ fn bench(c: &mut Criterion) {
     group.bench_function("aided_60s_at_75Hz", |b| {
         b.iter(|| {
             let mut last = 0.0;
-            kf::run(
-                &earth,
-                &gps,
-                &model,
-                &states[0],
-                black_box(&imu),
-                &fixes,
-                &[],
-                1,
-                0,
-                |e| last = e.state.h_m,
-            );
+            let inputs = kf::AidedRun {
+                earth: &earth,
+                cfg: &gps,
+                model: &model,
+                init_true: &states[0],
+                imu: black_box(&imu),
+                fixes: &fixes,
+                outages: &[],
+                seed: 1,
+                run: 0,
+            };
+            kf::run(&inputs, |e| last = e.state.h_m);
             black_box(last)
         })
     });

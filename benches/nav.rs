@@ -1,6 +1,6 @@
 //! Throughput of the forward mechanization step and its exact inverse
 //! over the paper-120s reference (9000 epochs per iteration), in epochs/s;
-//! issue 2 target ≥ 5 M forward epochs/s on one core.
+//! the target is ≥ 5 M forward epochs/s on one core.
 
 use std::hint::black_box;
 use std::path::Path;
@@ -14,7 +14,7 @@ use insbench::scenario::Scenario;
 fn paper_reference() -> (Scenario, motion::Reference) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-120s.toml");
     let s = Scenario::load(&path).expect("paper scenario");
-    let r = motion::reference(&s).expect("reference");
+    let r = s.reference().expect("reference");
     (s, r)
 }
 
@@ -48,7 +48,7 @@ fn bench_nav(c: &mut Criterion) {
         })
     });
     g.bench_function("reference_paper_120s", |b| {
-        b.iter(|| black_box(motion::reference(black_box(&s)).unwrap().imu.len()))
+        b.iter(|| black_box(black_box(&s).reference().unwrap().imu.len()))
     });
     g.finish();
 }

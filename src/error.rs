@@ -37,15 +37,25 @@ pub enum Error {
     /// Input signal or trajectory cannot be processed.
     #[error("{0}")]
     Input(String),
-    /// Filesystem error with the path involved.
-    #[error("{path}: {source}")]
+    /// An input file is missing, unreadable or not UTF-8 text: bad input.
+    #[error("{path}: cannot read: {cause}")]
+    Unreadable {
+        /// The input file.
+        path: PathBuf,
+        /// The operating system's reason (not a `source`, so it is printed once).
+        cause: std::io::Error,
+    },
+    /// Filesystem error while writing (or reading back what insbench wrote), with the path involved.
+    #[error("{path}: {cause}")]
     Io {
         /// Path being read or written.
         path: PathBuf,
-        /// Underlying error.
-        #[source]
-        source: std::io::Error,
+        /// The operating system's reason (not a `source`, so it is printed once).
+        cause: std::io::Error,
     },
+    /// A failure of the machine or of insbench itself, not of the input (thread pool, font, FFT plan).
+    #[error("internal error: {0}")]
+    Internal(String),
     /// Parquet or Arrow failure.
     #[error("{path}: {message}")]
     Parquet {
@@ -71,10 +81,30 @@ impl Error {
     }
 
     /// Wrap an I/O error with its path.
-    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            cause,
+        }
+    }
+
+    /// An input file that could not be read (missing, unreadable, not UTF-8).
+    pub fn read(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
+        Error::Unreadable {
+            path: path.into(),
+            cause,
+        }
+    }
+
+    /// Whether the error is the input's fault: the one rule behind exit code 2.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            Error::Config { .. }
+            | Error::InvalidParameter { .. }
+            | Error::Data { .. }
+            | Error::Input(_)
+            | Error::Unreadable { .. } => true,
+            Error::Io { .. } | Error::Parquet { .. } | Error::Internal(_) => false,
         }
     }
 }

@@ -3,6 +3,49 @@
 //! The modules follow the pipeline of `docs/design.md` §1:
 //! scenario → motion → reference trajectory and IMU (nav) → sensor errors →
 //! de-noisers → mechanization → metrics → Parquet (io) → report.
+//!
+//! # Example
+//!
+//! One Monte Carlo run of a small scenario, in memory: the raw IMU against wavelet
+//! de-noising, each mechanized free-inertial and compared with the reference.
+//!
+//! ```
+//! use std::path::Path;
+//! use insbench::engine::Prepared;
+//! use insbench::scenario::Scenario;
+//!
+//! let toml = r#"
+//! name = "example"
+//! sample_rate_hz = 50.0
+//! duration_s = 30.0
+//! [initial]
+//! lat_deg = 45.0
+//! lon_deg = -75.7
+//! height_m = 70.0
+//! speed_mps = 10.0
+//! azimuth_deg = 0.0
+//! [imu]
+//! profile = "tg6000"
+//! [[method]]
+//! label = "NSY"
+//! kind = "raw"
+//! [[method]]
+//! label = "WDN"
+//! kind = "wavelet"
+//! segmentation = { segment_s = 10.0 }
+//! params = { wavelet = "db3", level = 4 }
+//! "#;
+//! let scenario = Scenario::parse(toml, Path::new("example.toml"))?;
+//! let labels: Vec<String> = scenario.methods.iter().map(|m| m.label.clone()).collect();
+//! let run = Prepared::new(scenario)?.run(2012, 0)?;
+//! for (label, m) in labels.iter().zip(&run.methods) {
+//!     // 30 s unaided with the TG-6000 profile (10 mg accelerometer bias drift): about
+//!     // a hundred metres, not kilometres.
+//!     assert!(m.whole.horiz.max > 10.0 && m.whole.horiz.max < 1000.0);
+//!     println!("{label}: max horizontal error {:.2} m", m.whole.horiz.max);
+//! }
+//! # Ok::<(), insbench::Error>(())
+//! ```
 
 pub mod axis;
 pub mod denoise;

@@ -1,6 +1,6 @@
 //! `insbench` command-line interface: a thin shell over the library.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
@@ -60,31 +60,7 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// Run the Monte Carlo evaluation of a scenario (resumes an interrupted run).
-    Run {
-        /// Scenario TOML file.
-        scenario: PathBuf,
-        /// Number of runs (default: the scenario's `evaluation.runs`).
-        #[arg(long)]
-        runs: Option<usize>,
-        /// Master seed (default: the scenario's `seed`).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Compute only shard K of N (runs K, K+N, …); combine with `insbench merge`.
-        #[arg(long, value_name = "K/N")]
-        shard: Option<String>,
-        /// Output folder (default: results/<scenario name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Do not write the report at the end.
-        #[arg(long)]
-        no_report: bool,
-        /// Discard earlier results in the output folder instead of resuming them.
-        #[arg(long)]
-        fresh: bool,
-    },
+    Run(RunArgs),
     /// De-noise your own IMU log (CSV or Parquet) with a method from a config file.
     Denoise {
         /// Label (or kind) of the `[[method]]` in the config file to use.
@@ -128,25 +104,7 @@ enum Command {
         output: PathBuf,
     },
     /// Evaluate every method on a recorded drive with GNSS outages (see data/drive_0708/).
-    Evaluate {
-        /// Evaluation TOML: logs, mounting, filter model, `[outages]`, `[[method]]`.
-        config: PathBuf,
-        /// Output folder (outages.parquet, runs.parquet, errors.parquet, summary.md, report/).
-        #[arg(long)]
-        out: PathBuf,
-        /// Runs of random placements (default: the config's `outages.runs`).
-        #[arg(long)]
-        runs: Option<usize>,
-        /// Placement seed (default: the config's `outages.seed`).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Do not write the report.
-        #[arg(long)]
-        no_report: bool,
-    },
+    Evaluate(EvaluateArgs),
     /// Merge the results folders of the shards of one experiment.
     Merge {
         /// Shard results folders.
@@ -167,171 +125,207 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            // Bad input (scenario, parameters, data files, signals) exits 2; I/O and other failures 1.
+            // Bad input exits 2 (insbench::Error::is_bad_input); I/O and internal failures 1.
             let input = e.chain().any(|c| {
-                matches!(
-                    c.downcast_ref::<insbench::Error>(),
-                    Some(
-                        insbench::Error::Config { .. }
-                            | insbench::Error::InvalidParameter { .. }
-                            | insbench::Error::Data { .. }
-                            | insbench::Error::Input(_)
-                    )
-                )
+                c.downcast_ref::<insbench::Error>()
+                    .is_some_and(insbench::Error::is_bad_input)
             });
             ExitCode::from(if input { 2 } else { 1 })
         }
     }
 }
 
+/// Arguments of `insbench run`.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scenario TOML file.
+    scenario: PathBuf,
+    /// Number of runs (default: the scenario's `evaluation.runs`).
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Master seed (default: the scenario's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Compute only shard K of N (runs K, K+N, …); combine with `insbench merge`.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<String>,
+    /// Output folder (default: results/<scenario name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Do not write the report at the end.
+    #[arg(long)]
+    no_report: bool,
+    /// Discard earlier results in the output folder instead of resuming them.
+    #[arg(long)]
+    fresh: bool,
+}
+
+/// Arguments of `insbench evaluate`.
+#[derive(clap::Args)]
+struct EvaluateArgs {
+    /// Evaluation TOML: logs, mounting, filter model, `[outages]`, `[[method]]`.
+    config: PathBuf,
+    /// Output folder (outages.parquet, runs.parquet, errors.parquet, summary.md, report/).
+    #[arg(long)]
+    out: PathBuf,
+    /// Runs of random placements (default: the config's `outages.runs`).
+    #[arg(long)]
+    runs: Option<usize>,
+    /// Placement seed (default: the config's `outages.seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Do not write the report.
+    #[arg(long)]
+    no_report: bool,
+}
+
 fn dispatch(cmd: Command) -> Result<()> {
     match cmd {
-        Command::Evaluate {
-            config,
-            out,
-            runs,
-            seed,
-            jobs,
-            no_report,
-        } => evaluate(&config, &out, runs, seed, jobs, no_report)?,
-        Command::Simulate { scenario, out, csv } => {
-            let s = Scenario::load(&scenario)?;
-            let r = insbench::motion::reference(&s)?;
-            let t = insbench::io::reference::reference_table(&r);
-            let p = out.join("reference.parquet");
-            t.write_parquet(&p)?;
-            println!("wrote {} ({} epochs)", p.display(), t.n_rows());
-            if csv {
-                let p = out.join("reference.csv");
-                t.write_csv(&p)?;
-                println!("wrote {}", p.display());
-            }
-        }
+        Command::Evaluate(a) => evaluate(&a),
+        Command::Simulate { scenario, out, csv } => simulate(&scenario, &out, csv),
         Command::Noise {
             scenario,
             runs,
             out,
-        } => {
-            let s = Scenario::load(&scenario)?;
-            let r = insbench::motion::reference(&s)?;
-            let model = s.imu.resolve(&s.context())?;
-            let mut all = Table::new();
-            for run in 0..runs as u64 {
-                let noisy = insbench::sensors::corrupt(&model, &r.imu, s.seed, run);
-                let mut t = Table::new();
-                t.push(
-                    "run",
-                    insbench::io::Column::I64(vec![run as i64; noisy.len()]),
-                );
-                let imu = insbench::io::reference::imu_table(&noisy);
-                t.names.extend(imu.names);
-                t.columns.extend(imu.columns);
-                all.append(&t)?;
-            }
-            let p = out.join("noisy.parquet");
-            all.write_parquet(&p)?;
-            println!("wrote {} ({runs} runs, {} rows)", p.display(), all.n_rows());
-        }
+        } => noise(&scenario, runs, &out),
         Command::Allan {
             input,
             column,
             rate,
             run,
             out,
-        } => allan(&input, &column, rate, run, out)?,
-        Command::Run {
-            scenario,
-            runs,
-            seed,
-            jobs,
-            shard,
-            out,
-            no_report,
-            fresh,
-        } => {
-            let shard = match shard {
-                Some(s) => Shard::parse(&s)?,
-                None => Shard::ALL,
-            };
-            let opts = RunOptions {
-                runs,
-                seed,
-                jobs,
-                shard,
-                out,
-                progress: true,
-                fresh,
-            };
-            let rep = insbench::engine::run(&scenario, &opts)
-                .with_context(|| format!("running {}", scenario.display()))?;
-            eprintln!(
-                "{}: {} runs computed, {} already present",
-                rep.out.display(),
-                rep.computed,
-                rep.resumed
-            );
-            match rep.summary_md {
-                Some(md) => {
-                    println!("{md}");
-                    if !no_report {
-                        report(&rep.out)?;
-                    }
-                }
-                None => eprintln!(
-                    "shard {}/{} done; combine the shards with `insbench merge DIR... --out OUT`",
-                    shard.index, shard.count
-                ),
-            }
-        }
+        } => allan(&input, &column, rate, run, out),
+        Command::Run(a) => run_command(a),
         Command::Denoise {
             method,
             config,
             input,
             output,
-        } => {
-            let cfg = insbench::io::imu_log::DenoiseConfig::load(&config)?;
-            let n = insbench::io::imu_log::denoise_log(&cfg, &method, &input, &output)?;
-            println!(
-                "wrote {} ({n} samples de-noised with {method})",
-                output.display()
-            );
-        }
-        Command::Report { dir } => report(&dir)?,
-        Command::Sweep { sweep, out, jobs } => {
-            let rep = insbench::engine::sweep::sweep(&sweep, &out, jobs)?;
-            println!("{}", rep.markdown);
-            println!("wrote {}", out.join("sweep.parquet").display());
-        }
+        } => denoise(&method, &config, &input, &output),
+        Command::Report { dir } => report(&dir),
+        Command::Sweep { sweep, out, jobs } => sweep_command(&sweep, &out, jobs),
         Command::Trajectory {
             scenario,
             run,
             output,
-        } => {
-            let text = std::fs::read_to_string(&scenario)
-                .map_err(|e| insbench::Error::io(&scenario, e))?;
-            let s = Scenario::parse(&text, &scenario)?;
-            let body = insbench::motion::random::materialize(&text, &s, run)?;
-            // The written file must itself be a valid scenario.
-            Scenario::parse(&body, &output)?;
-            insbench::io::atomic::write_string(&output, &body)?;
-            println!("wrote {}", output.display());
-        }
+        } => trajectory(&scenario, run, &output),
         Command::Merge {
             dirs,
             out,
             no_report,
-        } => {
-            let md = insbench::engine::merge(&dirs, &out)?;
-            println!("{md}");
-            if !no_report {
-                report(&out)?;
-            }
-        }
+        } => merge(&dirs, &out, no_report),
+    }
+}
+
+/// `insbench run`: the options of the library's run, then the report.
+fn run_command(a: RunArgs) -> Result<()> {
+    let shard = match a.shard {
+        Some(s) => Shard::parse(&s)?,
+        None => Shard::ALL,
+    };
+    let opts = RunOptions {
+        runs: a.runs,
+        seed: a.seed,
+        jobs: a.jobs,
+        shard,
+        out: a.out,
+        progress: true,
+        fresh: a.fresh,
+    };
+    run(&a.scenario, &opts, a.no_report)
+}
+
+/// `insbench denoise`: one method of a config file over a user's log.
+fn denoise(method: &str, config: &Path, input: &Path, output: &Path) -> Result<()> {
+    let cfg = insbench::io::imu_log::DenoiseConfig::load(config)?;
+    let n = insbench::io::imu_log::denoise_log(&cfg, method, input, output)?;
+    println!(
+        "wrote {} ({n} samples de-noised with {method})",
+        output.display()
+    );
+    Ok(())
+}
+
+/// `insbench sweep`: the grid, its table and its map.
+fn sweep_command(sweep: &Path, out: &Path, jobs: Option<usize>) -> Result<()> {
+    let rep = insbench::engine::sweep::sweep(sweep, out, jobs)?;
+    println!("{}", rep.markdown);
+    println!("wrote {}", out.join("sweep.parquet").display());
+    Ok(())
+}
+
+/// `insbench merge`: the shards into one folder, then its report.
+fn merge(dirs: &[PathBuf], out: &Path, no_report: bool) -> Result<()> {
+    let md = insbench::engine::merge(dirs, out)?;
+    println!("{md}");
+    if no_report { Ok(()) } else { report(out) }
+}
+
+fn simulate(scenario: &Path, out: &Path, csv: bool) -> Result<()> {
+    let s = Scenario::load(scenario)?;
+    let t = insbench::io::reference::reference_table(&s.reference()?);
+    let p = out.join("reference.parquet");
+    t.write_parquet(&p)?;
+    println!("wrote {} ({} epochs)", p.display(), t.n_rows());
+    if csv {
+        let p = out.join("reference.csv");
+        t.write_csv(&p)?;
+        println!("wrote {}", p.display());
     }
     Ok(())
 }
 
-fn report(dir: &std::path::Path) -> Result<()> {
+fn noise(scenario: &Path, runs: usize, out: &Path) -> Result<()> {
+    let s = Scenario::load(scenario)?;
+    let all = insbench::engine::noisy_table(&s, runs)?;
+    let p = out.join("noisy.parquet");
+    all.write_parquet(&p)?;
+    println!("wrote {} ({runs} runs, {} rows)", p.display(), all.n_rows());
+    Ok(())
+}
+
+fn run(scenario: &Path, opts: &RunOptions, no_report: bool) -> Result<()> {
+    let rep = insbench::engine::run(scenario, opts)
+        .with_context(|| format!("running {}", scenario.display()))?;
+    eprintln!(
+        "{}: {} runs computed, {} already present",
+        rep.out.display(),
+        rep.computed,
+        rep.resumed
+    );
+    match rep.summary_md {
+        Some(md) => {
+            println!("{md}");
+            if !no_report {
+                report(&rep.out)?;
+            }
+        }
+        None => eprintln!(
+            "shard {}/{} done; combine the shards with `insbench merge DIR... --out OUT`",
+            opts.shard.index, opts.shard.count
+        ),
+    }
+    Ok(())
+}
+
+fn trajectory(scenario: &Path, run: u64, output: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(scenario).map_err(|e| insbench::Error::read(scenario, e))?;
+    let s = Scenario::parse(&text, scenario)?;
+    let body = insbench::motion::random::materialize(&text, &s.flight(), run)?;
+    // The written file must itself be a valid scenario.
+    Scenario::parse(&body, output)?;
+    insbench::io::atomic::write_string(output, &body)?;
+    println!("wrote {}", output.display());
+    Ok(())
+}
+
+fn report(dir: &Path) -> Result<()> {
     let sweep = dir.join("sweep.parquet");
     if sweep.exists() {
         // A sweep folder: its report is the map.
@@ -353,49 +347,21 @@ fn allan(
     run: i64,
     out: Option<PathBuf>,
 ) -> Result<()> {
-    use insbench::io::Column;
     use insbench::sensors::allan;
     let t = Table::read_any(input)?;
-    let rows: Vec<usize> = match t.column("run") {
-        Some(Column::I64(r)) => (0..r.len()).filter(|&i| r[i] == run).collect(),
-        Some(Column::F64(r)) => (0..r.len()).filter(|&i| r[i] == Some(run as f64)).collect(),
-        _ => (0..t.n_rows()).collect(),
-    };
-    if rows.is_empty() {
-        anyhow::bail!("{}: no rows for run {run}", input.display());
-    }
-    let all = t.f64_column(column, input)?;
-    let x: Vec<f64> = rows.iter().map(|&i| all[i]).collect();
-    let fs = match rate {
-        Some(r) => r,
-        None => {
-            let ts = t.f64_column("t_s", input).context("no --rate given")?;
-            let (a, b) = (ts[rows[0]], ts[*rows.last().expect("non-empty")]);
-            (rows.len() - 1) as f64 / (b - a)
-        }
-    };
-    let points = allan::allan_deviation(&x, fs)
-        .with_context(|| format!("{}: column `{column}`", input.display()))?;
-    let kind = allan::SignalKind::from_column(column);
-    let summary = allan::summarize(&points);
+    let a = allan::analyse_table(&t, input, column, rate, run)?;
     let out = out.unwrap_or_else(|| input.parent().map(PathBuf::from).unwrap_or_default());
-    let mut table = Table::new();
-    table.push_f64("tau_s", points.iter().map(|p| p.tau_s).collect());
-    table.push_f64("adev", points.iter().map(|p| p.adev).collect());
-    table.push_f64("rel_error", points.iter().map(|p| p.rel_error).collect());
     let base = out.join(format!("allan_{column}"));
-    table.write_csv(&base.with_extension("csv"))?;
-    table.write_parquet(&base.with_extension("parquet"))?;
-    insbench::report::allan_plot(&points, column, column, &base.with_extension("png"))?;
+    insbench::report::write_allan(&a, &base)?;
     println!(
-        "Allan deviation of `{column}` ({} samples at {fs} Hz)",
-        x.len()
+        "Allan deviation of `{column}` ({} samples at {} Hz)",
+        a.n, a.fs_hz
     );
     println!("{:>10} {:>14} {:>8}", "tau_s", "adev", "rel_err");
-    for p in &points {
+    for p in &a.points {
         println!("{:>10.4} {:>14.6e} {:>8.3}", p.tau_s, p.adev, p.rel_error);
     }
-    for l in summary.lines(kind) {
+    for l in a.summary.lines(allan::SignalKind::from_column(column)) {
         match l.tau_s {
             Some(tau) => println!(
                 "{}: {:.6} {} (at tau = {tau:.3} s)",
@@ -404,24 +370,22 @@ fn allan(
             None => println!("{}: {:.6} {}", l.name, l.value, l.unit),
         }
     }
+    for w in &a.warnings {
+        eprintln!("warning: {w}");
+    }
     println!("wrote {}.{{csv,parquet,png}}", base.display());
     Ok(())
 }
 
-fn evaluate(
-    config: &std::path::Path,
-    out: &std::path::Path,
-    runs: Option<usize>,
-    seed: Option<u64>,
-    jobs: Option<usize>,
-    no_report: bool,
-) -> Result<()> {
+/// `insbench evaluate`: a recorded drive with GNSS outages.
+fn evaluate(a: &EvaluateArgs) -> Result<()> {
     use insbench::realdata;
-    let cfg = realdata::EvalConfig::load(config)?;
+    let (out, no_report) = (&a.out, a.no_report);
+    let cfg = realdata::EvalConfig::load(&a.config)?;
     let opts = realdata::EvalOptions {
-        runs,
-        seed,
-        threads: jobs,
+        runs: a.runs,
+        seed: a.seed,
+        threads: a.jobs,
     };
     let ev = realdata::evaluate(&cfg, &opts)?;
     realdata::write(&ev, out)?;

@@ -43,8 +43,8 @@ fn to_pyerr(f: Failure, prefix: &str) -> PyErr {
         Failure::Lib(e) => {
             let msg = format!("{prefix}{e}");
             match e {
-                Error::Io { .. } => PyOSError::new_err(msg),
-                Error::Parquet { .. } => PyRuntimeError::new_err(msg),
+                Error::Io { .. } | Error::Unreadable { .. } => PyOSError::new_err(msg),
+                Error::Parquet { .. } | Error::Internal(_) => PyRuntimeError::new_err(msg),
                 _ => PyValueError::new_err(msg),
             }
         }
@@ -257,7 +257,7 @@ fn run(
 fn simulate(py: Python<'_>, scenario: PathBuf, out_file: PathBuf) -> PyResult<usize> {
     compute(py, "", move || {
         let s = Scenario::load(&scenario)?;
-        let r = crate::motion::reference(&s)?;
+        let r = s.reference()?;
         let t = crate::io::reference::reference_table(&r);
         t.write_parquet(&out_file)?;
         Ok(t.n_rows())

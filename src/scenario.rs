@@ -16,6 +16,12 @@ fn default_true() -> bool {
     true
 }
 
+/// Highest accepted IMU sample rate, Hz (checked before anything is allocated).
+pub const MAX_SAMPLE_RATE_HZ: f64 = 100_000.0;
+
+/// Most IMU samples a scenario may ask for (checked before anything is allocated).
+pub const MAX_SAMPLES: usize = 50_000_000;
+
 /// A complete scenario.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -60,7 +66,7 @@ pub struct Scenario {
 impl Scenario {
     /// Read, parse and validate a scenario file.
     pub fn load(path: &Path) -> Result<Scenario> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
         Self::parse(&text, path)
     }
 
@@ -87,71 +93,147 @@ impl Scenario {
         (self.duration_s * self.sample_rate_hz).round() as usize
     }
 
+    /// What the reference trajectory needs of the scenario.
+    pub fn flight(&self) -> crate::motion::Flight<'_> {
+        crate::motion::Flight {
+            context: self.context(),
+            initial: &self.initial,
+            motion: &self.motion,
+            sample_rate_hz: self.sample_rate_hz,
+            duration_s: self.duration_s,
+            n_samples: self.n_samples(),
+            earth: self.earth(),
+            seed: self.seed,
+        }
+    }
+
+    /// The reference trajectory and error-free IMU of run 0.
+    pub fn reference(&self) -> Result<crate::motion::Reference> {
+        crate::motion::reference(&self.flight())
+    }
+
     /// A context string for error messages: the file name.
     pub fn context(&self) -> String {
         self.source.display().to_string()
     }
 
+    /// Every check, before anything is allocated or written.
     fn validate(&self) -> Result<()> {
         let ctx = self.context();
+        self.validate_size(&ctx)?;
+        self.initial.validate(&ctx)?;
+        self.validate_motion(&ctx)?;
+        self.validate_methods(&ctx)?;
+        self.validate_evaluation(&ctx)
+    }
+
+    /// Rate and duration: positive, and within the limits that keep the run in memory.
+    fn validate_size(&self, ctx: &str) -> Result<()> {
         if !(self.sample_rate_hz.is_finite() && self.sample_rate_hz > 0.0) {
             return Err(Error::invalid(
-                &ctx,
+                ctx,
                 "sample_rate_hz",
                 "must be a positive number",
             ));
         }
         if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
             return Err(Error::invalid(
-                &ctx,
+                ctx,
                 "duration_s",
                 "must be a positive number",
             ));
         }
+        if self.sample_rate_hz > MAX_SAMPLE_RATE_HZ {
+            return Err(Error::invalid(
+                ctx,
+                "sample_rate_hz",
+                format!(
+                    "{} Hz is above the limit of {MAX_SAMPLE_RATE_HZ} Hz",
+                    self.sample_rate_hz
+                ),
+            ));
+        }
+        let samples = self.duration_s * self.sample_rate_hz;
+        if samples > MAX_SAMPLES as f64 {
+            return Err(Error::invalid(
+                ctx,
+                "duration_s",
+                format!(
+                    "{} s at {} Hz is {samples:.3e} samples, above the limit of {MAX_SAMPLES} \
+                     (about 14 h at 1 kHz); every method holds whole-run series in memory",
+                    self.duration_s, self.sample_rate_hz
+                ),
+            ));
+        }
         if self.n_samples() < 2 {
             return Err(Error::invalid(
-                &ctx,
+                ctx,
                 "duration_s",
                 "gives fewer than two IMU samples",
             ));
         }
-        self.initial.validate(&ctx)?;
+        Ok(())
+    }
+
+    /// The hand-written manoeuvres or the random family, against the run's length.
+    fn validate_motion(&self, ctx: &str) -> Result<()> {
         self.motion
-            .validate(&ctx, self.duration_s, self.sample_rate_hz)?;
+            .validate(ctx, self.duration_s, self.sample_rate_hz)?;
         if let Some(r) = &self.motion.random {
             r.validate(
-                &ctx,
+                ctx,
                 self.duration_s,
                 self.sample_rate_hz,
                 self.initial.speed_mps,
             )?;
         }
+        Ok(())
+    }
+
+    /// Unique labels; every method built, so its parameters and segment lengths are checked.
+    fn validate_methods(&self, ctx: &str) -> Result<()> {
         let mut labels = std::collections::BTreeSet::new();
         for m in &self.methods {
             if !labels.insert(m.label.as_str()) {
                 return Err(Error::invalid(
-                    &ctx,
+                    ctx,
                     "method.label",
                     format!("label `{}` is used twice", m.label),
                 ));
             }
-            // Building validates every parameter now, not in the middle of a run.
-            m.build(&ctx)?;
+            // Building validates every parameter now, and every segment length the
+            // run will cut, not in the middle of a run.
+            m.build(ctx)?
+                .check_segments(ctx, self.n_samples(), self.sample_rate_hz)?;
             if m.compensate == crate::denoise::Compensate::Nav
                 && self.evaluation.outage_mode == crate::engine::OutageMode::Kf
             {
                 // The prediction would come from a free-inertial solution that drifts for
                 // an hour; compensating from the filter's solution is not implemented.
                 return Err(Error::invalid(
-                    &ctx,
+                    ctx,
                     format!("method `{}`.compensate", m.label),
                     "\"nav\" is not available with evaluation.outage_mode = \"kf\" (it would predict from an unaided hour-long solution); use \"none\" or \"reference\"",
                 ));
             }
         }
-        self.imu.resolve(&ctx)?;
-        self.evaluation.validate(&ctx, self.duration_s)?;
-        crate::kf::validate(self)?;
+        Ok(())
+    }
+
+    /// The error model, the outage windows and the receiver the outage mode needs.
+    fn validate_evaluation(&self, ctx: &str) -> Result<()> {
+        self.imu.resolve(ctx)?;
+        self.evaluation.validate(ctx, self.duration_s)?;
+        if let Some(g) = &self.gps {
+            g.validate(ctx)?;
+        }
+        if self.evaluation.outage_mode == crate::engine::OutageMode::Kf && self.gps.is_none() {
+            return Err(Error::invalid(
+                ctx,
+                "evaluation.outage_mode",
+                "\"kf\" needs a [gps] table (the receiver and filter settings)",
+            ));
+        }
         Ok(())
     }
 }

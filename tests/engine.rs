@@ -230,3 +230,138 @@ fn per_run_trajectories_and_nav_compensation_are_deterministic_across_threads() 
         assert!(md.contains(heading), "summary.md lacks {heading}");
     }
 }
+
+#[test]
+fn editing_a_comment_or_the_layout_is_the_same_experiment() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 3, 2, common::BASIC_METHODS);
+    let out = dir.path().join("o");
+    run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    let text = std::fs::read_to_string(&s).unwrap();
+    std::fs::write(
+        &s,
+        format!(
+            "# a note\n{}",
+            text.replace("runs = 3", "runs   =   3 # same")
+        ),
+    )
+    .unwrap();
+    let again = run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    assert_eq!((again.computed, again.resumed), (0, 3));
+    // A real change is still a different experiment.
+    std::fs::write(&s, text.replace("speed_mps = 10.0", "speed_mps = 11.0")).unwrap();
+    let err = run(&s, &opts(&out, 1, Shard::ALL)).unwrap_err();
+    assert!(err.to_string().contains("different experiment"), "{err}");
+}
+
+/// `runs` runs of scenario `s` computed at once into `dir/fresh`.
+fn fresh_run(s: &Path, dir: &Path, runs: usize) -> std::path::PathBuf {
+    let fresh = dir.join("fresh");
+    let mut f = opts(&fresh, 1, Shard::ALL);
+    f.runs = Some(runs);
+    run(s, &f).unwrap();
+    fresh
+}
+
+#[test]
+fn more_runs_extend_a_finished_folder_computing_only_the_missing_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    // 5 runs in chunks of 2: the last chunk (run 4) keeps run 4 and gets run 5 appended;
+    // run 6 opens a new chunk. Only runs 5 and 6 are computed.
+    let s = common::small_scenario(dir.path(), 5, 2, common::BASIC_METHODS);
+    let out = dir.path().join("o");
+    run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    let mut o = opts(&out, 2, Shard::ALL);
+    o.runs = Some(7);
+    let ext = run(&s, &o).unwrap();
+    assert_eq!((ext.computed, ext.resumed), (2, 5));
+    assert!(!out.join("chunks/c00002.partial").exists());
+    let fresh = fresh_run(&s, dir.path(), 7);
+    for name in ["runs", "summary", "errors", "outages"] {
+        assert_eq!(read(&out, name), read(&fresh, name), "{name}");
+        let bytes = |d: &Path| std::fs::read(d.join(format!("{name}.parquet"))).unwrap();
+        assert!(bytes(&out) == bytes(&fresh), "{name}.parquet bytes differ");
+    }
+    // Fewer runs than the folder holds is refused, not silently truncated.
+    o.runs = Some(4);
+    assert!(run(&s, &o).is_err());
+}
+
+#[test]
+fn an_interrupted_extension_extended_again_loses_no_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 5, 2, common::BASIC_METHODS);
+    let out = dir.path().join("o");
+    run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    // What an extension to 6 runs leaves when killed before computing: run 4's chunk
+    // marked partial (run 4 kept), the manifest already at 6 runs.
+    let chunks = out.join("chunks");
+    std::fs::remove_file(chunks.join("c00002.done")).unwrap();
+    std::fs::write(chunks.join("c00002.partial"), "4").unwrap();
+    let m = std::fs::read_to_string(out.join("manifest.toml")).unwrap();
+    assert!(m.contains("runs = 5"), "{m}");
+    std::fs::write(out.join("manifest.toml"), m.replace("runs = 5", "runs = 6")).unwrap();
+    let mut o = opts(&out, 2, Shard::ALL);
+    o.runs = Some(7);
+    let ext = run(&s, &o).unwrap();
+    assert_eq!((ext.computed, ext.resumed), (2, 5));
+    let fresh = fresh_run(&s, dir.path(), 7);
+    for name in ["runs", "summary", "errors", "outages"] {
+        assert_eq!(read(&out, name), read(&fresh, name), "{name}");
+    }
+}
+
+#[test]
+fn a_scenario_that_fails_validation_or_jobs_0_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    // 2 s segments at 50 Hz (100 samples) cannot take 6 levels of db4.
+    let methods = "[[method]]\nlabel = \"W\"\nkind = \"wavelet\"\nsegmentation = { segment_s = 2.0 }\nparams = { wavelet = \"db4\", level = 6 }\n";
+    let s = common::small_scenario(dir.path(), 2, 2, methods);
+    let out = dir.path().join("o");
+    let err = run(&s, &opts(&out, 1, Shard::ALL)).unwrap_err();
+    assert!(
+        err.is_bad_input() && err.to_string().contains("level"),
+        "{err}"
+    );
+    assert!(!out.exists(), "a failed start left output behind");
+    let ok = common::small_scenario(dir.path(), 2, 2, common::BASIC_METHODS);
+    let err = run(&ok, &opts(&out, 0, Shard::ALL)).unwrap_err();
+    assert!(
+        err.is_bad_input() && err.to_string().contains("jobs"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn parquet_files_carry_version_scenario_fingerprint_and_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 2, 2, common::BASIC_METHODS);
+    let out = dir.path().join("o");
+    run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    let manifest = std::fs::read_to_string(out.join("manifest.toml")).unwrap();
+    for name in ["runs", "summary", "errors", "reference"] {
+        let file = std::fs::File::open(out.join(format!("{name}.parquet"))).unwrap();
+        let reader = parquet::file::reader::SerializedFileReader::new(file).unwrap();
+        let kv = parquet::file::reader::FileReader::metadata(&reader)
+            .file_metadata()
+            .key_value_metadata()
+            .cloned()
+            .unwrap_or_default();
+        let get = |k: &str| {
+            kv.iter()
+                .find(|e| e.key == k)
+                .and_then(|e| e.value.clone())
+                .unwrap_or_else(|| panic!("{name}: no `{k}`"))
+        };
+        assert_eq!(get("insbench_version"), env!("CARGO_PKG_VERSION"));
+        assert_eq!(get("scenario"), "small");
+        assert!(manifest.contains(&get("scenario_fingerprint")), "{name}");
+        let t = read(&out, name);
+        for col in &t.names {
+            if let Some(u) = insbench::io::units::unit_of(col) {
+                assert_eq!(get(&format!("unit.{col}")), u, "{name}.{col}");
+            }
+        }
+    }
+}

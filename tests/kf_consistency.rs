@@ -6,7 +6,7 @@ use std::path::Path;
 
 use insbench::earth::Earth;
 use insbench::kf::{self, GpsConfig, nav_error};
-use insbench::motion::{self, Reference};
+use insbench::motion::Reference;
 use insbench::scenario::Scenario;
 use insbench::sensors::{self, ErrorModel};
 
@@ -103,7 +103,7 @@ struct Setup {
 
 fn setup() -> Setup {
     let scenario = Scenario::parse(SCENARIO, Path::new("kf-consistency.toml")).unwrap();
-    let reference = motion::reference(&scenario).unwrap();
+    let reference = scenario.reference().unwrap();
     let model = scenario.imu.resolve("test").unwrap();
     let gps = scenario.gps.clone().unwrap();
     Setup {
@@ -158,37 +158,37 @@ fn trace(s: &Setup, run: u64, outages: &[(usize, usize)], every: usize) -> Trace
         bias_z: [0.0; 6],
         horiz: Vec::new(),
     };
-    kf::run(
-        &earth,
-        &s.gps,
-        &s.model,
-        &s.reference.states[0],
-        &noisy,
-        &fixes,
+    let inputs = kf::AidedRun {
+        earth: &earth,
+        cfg: &s.gps,
+        model: &s.model,
+        init_true: &s.reference.states[0],
+        imu: &noisy,
+        fixes: &fixes,
         outages,
         seed,
         run,
-        |e| {
-            if let Some(u) = e.update {
-                t.nis.push(u.nis);
+    };
+    kf::run(&inputs, |e| {
+        if let Some(u) = e.update {
+            t.nis.push(u.nis);
+        }
+        let x = nav_error(&earth, e.state, &s.reference.states[e.k]);
+        t.horiz.push(x[0].hypot(x[1]));
+        if e.k % every == 0 {
+            t.nees.push([
+                nees3(e.p, 0, [x[0], x[1], x[2]]),
+                nees3(e.p, 3, [x[3], x[4], x[5]]),
+                nees3(e.p, 6, [x[6], x[7], x[8]]),
+            ]);
+        }
+        if e.k == n {
+            for i in 0..6 {
+                let err = e.bias[i] - true_bias.axes[i][n - 1];
+                t.bias_z[i] = err / e.p[(9 + i, 9 + i)].sqrt();
             }
-            let x = nav_error(&earth, e.state, &s.reference.states[e.k]);
-            t.horiz.push(x[0].hypot(x[1]));
-            if e.k % every == 0 {
-                t.nees.push([
-                    nees3(e.p, 0, [x[0], x[1], x[2]]),
-                    nees3(e.p, 3, [x[3], x[4], x[5]]),
-                    nees3(e.p, 6, [x[6], x[7], x[8]]),
-                ]);
-            }
-            if e.k == n {
-                for i in 0..6 {
-                    let err = e.bias[i] - true_bias.axes[i][n - 1];
-                    t.bias_z[i] = err / e.p[(9 + i, 9 + i)].sqrt();
-                }
-            }
-        },
-    );
+        }
+    });
     t
 }
 
@@ -269,18 +269,18 @@ fn bias_estimates_shrink_and_heading_gyro_is_least_observable() {
     let (noisy, _) = sensors::corrupt_with_truth(&s.model, &s.reference.imu, 99, 0);
     let fixes = kf::simulate(&s.gps, &earth, &s.reference.states, 75.0, 99, 0);
     let mut last = None;
-    kf::run(
-        &earth,
-        &s.gps,
-        &s.model,
-        &s.reference.states[0],
-        &noisy,
-        &fixes,
-        &[],
-        99,
-        0,
-        |e| last = Some(*e.p),
-    );
+    let inputs = kf::AidedRun {
+        earth: &earth,
+        cfg: &s.gps,
+        model: &s.model,
+        init_true: &s.reference.states[0],
+        imu: &noisy,
+        fixes: &fixes,
+        outages: &[],
+        seed: 99,
+        run: 0,
+    };
+    kf::run(&inputs, |e| last = Some(*e.p));
     let p = last.unwrap();
     let prior = kf::filter::ImuNoise::from_model(&s.model).bias_var0;
     let ratio: Vec<f64> = (0..6)
@@ -371,22 +371,22 @@ fn decimated_covariance_propagation_matches_imu_rate() {
         let mut cfg = s.gps.clone();
         cfg.filter.propagation_hz = hz;
         let mut out = Vec::new();
-        kf::run(
-            &earth,
-            &cfg,
-            &s.model,
-            &s.reference.states[0],
-            &noisy,
-            &fixes,
-            &outages,
-            99,
-            3,
-            |e| {
-                if e.k == 170 * 75 || e.k == noisy.len() {
-                    out.push((*e.state, *e.p));
-                }
-            },
-        );
+        let inputs = kf::AidedRun {
+            earth: &earth,
+            cfg: &cfg,
+            model: &s.model,
+            init_true: &s.reference.states[0],
+            imu: &noisy,
+            fixes: &fixes,
+            outages: &outages,
+            seed: 99,
+            run: 3,
+        };
+        kf::run(&inputs, |e| {
+            if e.k == 170 * 75 || e.k == noisy.len() {
+                out.push((*e.state, *e.p));
+            }
+        });
         out
     };
     let fast = solve(Some(10.0));

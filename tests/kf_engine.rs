@@ -6,7 +6,6 @@ use std::path::Path;
 use insbench::engine::{OutageMode, RunOptions, Shard, run};
 use insbench::io::{Column, Table};
 use insbench::kf::{self, GpsConfig};
-use insbench::motion;
 use insbench::scenario::Scenario;
 
 fn scenario_text(mode: &str, gps: &str) -> String {
@@ -137,15 +136,21 @@ fn kf_mode_is_deterministic_across_thread_counts() {
     assert!(nis.iter().all(|x| x.is_finite()));
 }
 
+/// The small scenario run with the filter and free-inertial: (kf folder, free-inertial folder).
+fn kf_and_free_inertial(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    let kf_dir = dir.join("kf");
+    let fi_dir = dir.join("fi");
+    let s = write(dir, "kf", "[gps]");
+    run(&s, &opts(&kf_dir, 2)).unwrap();
+    let s = write(dir, "free_inertial", "");
+    run(&s, &opts(&fi_dir, 2)).unwrap();
+    (kf_dir, fi_dir)
+}
+
 #[test]
 fn kf_mode_differs_from_free_inertial_and_bounds_drift_before_the_outage() {
     let dir = tempfile::tempdir().unwrap();
-    let kf_dir = dir.path().join("kf");
-    let fi_dir = dir.path().join("fi");
-    let s = write(dir.path(), "kf", "[gps]");
-    run(&s, &opts(&kf_dir, 2)).unwrap();
-    let s = write(dir.path(), "free_inertial", "");
-    run(&s, &opts(&fi_dir, 2)).unwrap();
+    let (kf_dir, fi_dir) = kf_and_free_inertial(dir.path());
     let k = read(&kf_dir, "runs");
     let f = read(&fi_dir, "runs");
     let modes = |t: &Table| match t.column("outage_mode") {
@@ -169,6 +174,53 @@ fn kf_mode_differs_from_free_inertial_and_bounds_drift_before_the_outage() {
         "{}",
         h[i]
     );
+}
+
+#[test]
+fn the_report_knows_the_outage_mode_and_the_paper_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let (kf_dir, fi_dir) = kf_and_free_inertial(dir.path());
+    let page = |d: &Path| {
+        let rep = insbench::report::write_report(d).unwrap();
+        std::fs::read_to_string(rep.join("report.md")).unwrap()
+    };
+    let (k, f) = (page(&kf_dir), page(&fi_dir));
+    // A TG-6000 filter scenario is set beside Table 5, with the paper's values in brackets.
+    assert!(k.contains("## Table 5: the paper's road test 1"), "{k}");
+    assert!(!k.contains("## Table 3"), "{k}");
+    assert!(
+        k.contains("| NSY Maximum Horizontal Position Error (m) |"),
+        "{k}"
+    );
+    assert!(
+        k.contains("(38.80)") && k.contains("| MA Enhancement (%) |"),
+        "{k}"
+    );
+    assert!(k.contains("outage 1 (40–70 s)"), "{k}");
+    // The filter's wording, never the free-inertial one.
+    for wrong in ["free-inertial", "restarted from the reference"] {
+        assert!(!k.contains(wrong), "kf report says `{wrong}`:\n{k}");
+    }
+    assert!(k.contains("coasting on the IMU alone"), "{k}");
+    assert!(
+        f.contains("## Table 3: the paper beside this experiment"),
+        "{f}"
+    );
+    assert!(
+        f.contains("restarted from the reference") && !f.contains("coasting"),
+        "{f}"
+    );
+    // Both carry the scenario's settings, read from the folder's copy of the scenario.
+    for page in [&k, &f] {
+        assert!(page.contains("## Scenario settings"), "{page}");
+        assert!(page.contains("| IMU | profile `tg6000` |"), "{page}");
+        assert!(
+            page.contains("| MA | moving_average | – | `{ window_s = 0.2 }` | – |"),
+            "{page}"
+        );
+        assert!(page.contains("## About this reproduction"), "{page}");
+    }
+    assert!(k.contains("outages `kf`: 40–70 s") && f.contains("outages `free_inertial`"));
 }
 
 #[test]
@@ -212,7 +264,7 @@ fn gps_noise_has_the_configured_statistics() {
     s.sample_rate_hz = 2.0;
     s.motion = Default::default();
     s.initial.speed_mps = 0.0;
-    let r = motion::reference(&s).unwrap();
+    let r = s.reference().unwrap();
     let earth = s.earth();
     for tau in [None, Some(30.0)] {
         let cfg = GpsConfig {
@@ -278,7 +330,7 @@ fn road_scenarios_parse_with_the_paper_settings() {
     assert_eq!(cb.imu.profile.as_deref(), Some("crossbow"));
     // The trajectories are valid (speed never negative, etc.).
     for s in [&tg, &cb] {
-        let r = motion::reference(s).unwrap();
+        let r = s.reference().unwrap();
         let vmax = r
             .states
             .iter()

@@ -1,11 +1,11 @@
 //! Closure: mechanizing the reference IMU from the true initial state
-//! reproduces the reference trajectory (docs/design.md §4, issue 2 "Must show").
+//! reproduces the reference trajectory (docs/design.md §4).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use insbench::earth::Earth;
-use insbench::motion::{self, Reference};
+use insbench::motion::Reference;
 use insbench::nav::{self, NavState, so3};
 use insbench::scenario::Scenario;
 
@@ -39,7 +39,7 @@ struct Closure {
 }
 
 fn closure(s: &Scenario) -> (Reference, Closure) {
-    let r = motion::reference(s).unwrap();
+    let r = s.reference().unwrap();
     let earth = s.earth();
     let mut c = Closure {
         horiz_max: 0.0,
@@ -84,7 +84,11 @@ fn paper_scenario_closes_at_75_hz() {
 
 #[test]
 fn paper_scenario_closes_at_20_hz() {
+    // Only the trajectory matters here: the paper's methods are cut for 75 Hz segments
+    // (WDN level 10 does not fit a 15 s segment at 20 Hz) and are dropped.
     let text = paper_text().replace("sample_rate_hz = 75.0", "sample_rate_hz = 20.0");
+    let (head, tail) = text.split_at(text.find("[[method]]").unwrap());
+    let text = format!("{head}{}", &tail[tail.find("[evaluation]").unwrap()..]);
     let s = Scenario::parse(&text, Path::new("paper-20hz.toml")).unwrap();
     assert_eq!(s.n_samples(), 2400);
     let (_, c) = closure(&s);
@@ -251,7 +255,7 @@ fn paper_scenario_motion_energy_lies_below_0_6_hz() {
     // Paper §4: most motion energy of x-acc, y-acc and z-gyro is in 0–0.6 Hz,
     // and x-gyro, y-gyro and z-acc carry no motion.
     let s = Scenario::load(&paper_path()).unwrap();
-    let r = motion::reference(&s).unwrap();
+    let r = s.reference().unwrap();
     for (axis, name) in [(3, "x-acc"), (4, "y-acc"), (2, "z-gyro")] {
         let share = energy_above(&r.imu.axes[axis], s.sample_rate_hz, 0.6);
         println!("{name}: energy share above 0.6 Hz = {share:.3e}");

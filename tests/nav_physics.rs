@@ -1,4 +1,4 @@
-//! Physics of the reference IMU and the mechanization (issue 2 "Must show"):
+//! Physics of the reference IMU and the mechanization:
 //! stationary readings, a constant-speed turn, the textbook gyro-bias error
 //! growth, and convergence to the continuous-time specific force and rates.
 
@@ -7,7 +7,7 @@ use std::path::Path;
 use nalgebra::{Matrix3, Vector3};
 
 use insbench::earth::Earth;
-use insbench::motion::{self, Reference};
+use insbench::motion::Reference;
 use insbench::nav::{self, NavState};
 use insbench::scenario::Scenario;
 
@@ -47,7 +47,7 @@ fn stationary_vehicle_reads_earth_rate_and_normal_gravity() {
          [initial]\nlat_deg = 44.2312\nlon_deg = -76.486\nheight_m = 90.0\n\
          azimuth_deg = 40.0\npitch_deg = 3.0\nroll_deg = -2.0\n",
     );
-    let r = motion::reference(&s).unwrap();
+    let r = s.reference().unwrap();
     let st = &r.states[0];
     let lat = st.lat_rad;
     let w_ie = st.c_bl.transpose() * Vector3::new(0.0, OMEGA_E * lat.cos(), OMEGA_E * lat.sin());
@@ -75,7 +75,7 @@ fn constant_speed_turn_gives_lateral_force_v_omega() {
          [[motion.yaw_rate]]\nstart_s = 0.0\nduration_s = 60.0\namplitude_deg_s = {w_deg}\n\
          frequency_hz = 0.0\nphase_deg = 90.0\nwindow = \"rect\"\n"
     ));
-    let r = motion::reference(&s).unwrap();
+    let r = s.reference().unwrap();
     let w = f64::to_radians(w_deg);
     let (mut ex, mut ey, mut egz): (f64, f64, f64) = (0.0, 0.0, 0.0);
     for k in 0..r.imu.len() {
@@ -120,7 +120,7 @@ fn gyro_bias_gives_g_eps_t3_over_6() {
              [initial]\nlat_deg = 44.2312\nlon_deg = -76.486\nheight_m = 90.0\n\
              speed_mps = {speed}\nazimuth_deg = {az}\n"
         ));
-        let r = motion::reference(&s).unwrap();
+        let r = s.reference().unwrap();
         let g = normal_gravity(s.initial.lat_deg.to_radians(), 90.0);
         let want = g * eps * t.powi(3) / 6.0;
         for axis in [0, 1] {
@@ -225,7 +225,7 @@ fn continuous_imu(t: f64, lat: f64, h: f64, rotation: bool) -> (Vector3<f64>, Ve
 /// Max over samples of |reference IMU − continuous IMU at mid-interval| (gyro rad/s, acc m/s²).
 fn continuous_error(fs: f64, rotation: bool) -> (f64, f64) {
     let s = parse(&convergence_scenario(fs, rotation));
-    let r = motion::reference(&s).unwrap();
+    let r = s.reference().unwrap();
     let (mut eg, mut ea): (f64, f64) = (0.0, 0.0);
     for k in 0..r.imu.len() {
         let (a, b) = (&r.states[k], &r.states[k + 1]);

@@ -193,7 +193,7 @@ fn fos_beats_wavelet_when_the_constant_must_pass_the_threshold_on_a_non_rotating
             "{metric}: FOS median not below NSY"
         );
         // Measured: FOS beats WDN in 73.5 % (max) / 71 % (mean) of 200 paired runs;
-        // the gate asks for 65 % of these 20 (below the 80 %, which this
+        // the gate asks for 65 % of these 20 (below an 80 % target, which this
         // faithful-but-for-the-constant setup does not reach; see README).
         let w = win_rate(&fos, &wdn);
         assert!(

@@ -110,17 +110,28 @@ proptest! {
     #[test]
     fn parsers_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..400)) {
         let p = Path::new("fuzz");
-        let _ = rtklib::parse_raw_imu(&bytes, p, 50.0);
-        let _ = rtklib::parse_tag(&bytes, p);
-        let _ = rtklib::parse_pos(&bytes, p);
+        // Every failure is bad input (exit 2), never an internal error.
+        if let Err(e) = rtklib::parse_raw_imu(&bytes, p, 50.0) {
+            prop_assert!(e.is_bad_input(), "{e}");
+        }
+        if let Err(e) = rtklib::parse_tag(&bytes, p) {
+            prop_assert!(e.is_bad_input(), "{e}");
+        }
+        if let Err(e) = rtklib::parse_pos(&bytes, p) {
+            prop_assert!(e.is_bad_input(), "{e}");
+        }
     }
 
     #[test]
     fn numeric_noise_lines_never_panic(lines in proptest::collection::vec("[-0-9., /:%a-z]{0,60}", 0..20)) {
         let text = lines.join("\n");
         let p = Path::new("fuzz");
-        let _ = rtklib::parse_raw_imu(text.as_bytes(), p, 50.0);
-        let _ = rtklib::parse_pos(text.as_bytes(), p);
+        if let Err(e) = rtklib::parse_raw_imu(text.as_bytes(), p, 50.0) {
+            prop_assert!(e.is_bad_input(), "{e}");
+        }
+        if let Err(e) = rtklib::parse_pos(text.as_bytes(), p) {
+            prop_assert!(e.is_bad_input(), "{e}");
+        }
     }
 }
 

@@ -9,7 +9,7 @@ use insbench::engine::{RunOptions, Shard, merge, run};
 use insbench::report::{allan_plot, write_report};
 use insbench::sensors::allan::AllanPoint;
 
-/// NSY, WDN (wavelet) and FOS, so every figure family (including the FOS-over-wavelet
+/// NSY, WDN (wavelet) and FOS, so every figure family (including the paired FOS-over-WDN
 /// histogram) is drawn.
 const METHODS: &str = r#"
 [[method]]
@@ -52,7 +52,7 @@ fn expected() -> Vec<(String, u32, u32)> {
         "horiz_error_outage0",
         "mc_horiz_error",
         "mc_outage_horiz_error",
-        "mc_improvement_fos_vs_wavelet",
+        "mc_improvement_fos_vs_wdn",
     ] {
         v.push((s.into(), 1000, 600));
     }

@@ -38,14 +38,14 @@ fn the_whole_cycle_scenario_has_no_dc_in_any_15_s_segment() {
 #[test]
 fn random_trajectories_differ_per_run_and_repeat_per_seed() {
     let (_, s) = load("random-120s.toml");
-    let a = motion::motion_for(&s, 1).into_owned();
-    let b = motion::motion_for(&s, 2).into_owned();
+    let a = motion::motion_for(&s.flight(), 1).into_owned();
+    let b = motion::motion_for(&s.flight(), 2).into_owned();
     assert_ne!(a, b);
-    assert_eq!(a, motion::motion_for(&s, 1).into_owned());
+    assert_eq!(a, motion::motion_for(&s.flight(), 1).into_owned());
     // Every drawn trajectory builds a valid reference (speed stays positive, manoeuvres inside the run).
     for run in 0..20 {
-        let m = motion::motion_for(&s, run);
-        let r = motion::reference_of(&s, &m).unwrap();
+        let m = motion::motion_for(&s.flight(), run);
+        let r = motion::reference_of(&s.flight(), &m).unwrap();
         let v_min = r
             .states
             .iter()
@@ -58,11 +58,11 @@ fn random_trajectories_differ_per_run_and_repeat_per_seed() {
 #[test]
 fn a_written_trajectory_flies_the_same_reference_as_its_run() {
     let (text, s) = load("random-120s.toml");
-    let body = motion::random::materialize(&text, &s, 5).unwrap();
+    let body = motion::random::materialize(&text, &s.flight(), 5).unwrap();
     let written = Scenario::parse(&body, Path::new("drawn.toml")).unwrap();
     assert!(written.motion.random.is_none());
-    let drawn = motion::reference_of(&s, &motion::motion_for(&s, 5)).unwrap();
-    let flown = motion::reference(&written).unwrap();
+    let drawn = motion::reference_of(&s.flight(), &motion::motion_for(&s.flight(), 5)).unwrap();
+    let flown = written.reference().unwrap();
     assert_eq!(drawn.imu, flown.imu);
 }
 

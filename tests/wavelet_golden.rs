@@ -2,7 +2,7 @@
 //!
 //! wavedec coefficients come straight from `pywt.wavedec(mode="symmetric")`;
 //! the de-noising results from the script's MATLAB `wden` clone built on
-//! `pywt.wavedec`/`pywt.waverec`. Tolerance 1e-10 absolute, as the issue asks.
+//! `pywt.wavedec`/`pywt.waverec`. Tolerance 1e-10 absolute: the reference is double precision and the algorithms are the same, so only rounding may differ.
 
 use insbench::denoise::Denoiser;
 use insbench::denoise::SegmentDetail;

@@ -44,7 +44,7 @@ use serde::Deserialize;
 
 use super::{Denoiser, SegmentDetail, params_from_table};
 use crate::error::{Error, Result};
-use search::{Cand, ConstMode, RunCfg, Search, SharedCross, Stop};
+use search::{Cand, ConstMode, RunCfg, RunOut, Search, SharedCross, Stop};
 use tables::TableCache;
 
 /// One selected FOS term (a cos/sin pair at one frequency, or the constant).
@@ -82,6 +82,19 @@ pub enum StopReason {
     /// No usable candidate was left, the best one reduced the MSE by only
     /// rounding noise, or the signal was degenerate (empty or all zeros).
     NoCandidates,
+}
+
+impl StopReason {
+    /// The snake_case name written in result tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::MaxTerms => "max_terms",
+            StopReason::MseRatio => "mse_ratio",
+            StopReason::WhiteNoise => "white_noise",
+            StopReason::Acceptance => "acceptance",
+            StopReason::NoCandidates => "no_candidates",
+        }
+    }
 }
 
 /// FOS diagnostics of one segment.
@@ -513,66 +526,52 @@ impl Fos {
 
     /// Fit one segment and synthesise the de-noised segment.
     pub fn fit(&self, y: &[f64], fs_hz: f64) -> Result<FosFit> {
-        if !(fs_hz.is_finite() && fs_hz > 0.0) {
-            return Err(Error::Input(format!(
-                "FOS: sampling rate must be positive and finite, got {fs_hz}"
-            )));
-        }
-        if let Some(i) = y.iter().position(|v| !v.is_finite()) {
-            return Err(Error::Input(format!(
-                "FOS: segment sample {i} is not finite ({})",
-                y[i]
-            )));
-        }
+        check_segment(y, fs_hz)?;
         let n = y.len();
         let p = &self.params;
         // Scaling by max|y| keeps y² finite for huge inputs; results are scaled back.
         let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let empty = |stop| FosFit {
-            report: FosReport {
-                terms: Vec::new(),
-                stop,
-                mean_square: 0.0,
-                variance: 0.0,
-                mse: 0.0,
-                candidates: 0,
-                passes: 0,
-                replacements: 0,
-                dropped: 0,
-            },
-            synthesized: vec![0.0; n],
-        };
         if n == 0 || scale == 0.0 {
-            return Ok(empty(StopReason::NoCandidates));
+            return Ok(FosFit::empty(n));
         }
         let t = self.cache.get(n, p.resolution);
-        let l = t.l;
-
-        // Correlations with y for every grid frequency from one zero-padded FFT:
-        // Y_k = Σ y_n e^{−i2πkn/L}, so Σ y cos = Re Y_k and Σ y sin = −Im Y_k.
-        // The FFT uses its input as scratch, so the scaled segment is kept apart.
-        let ys: Vec<f64> = y.iter().map(|v| v / scale).collect();
-        let mut buf = vec![0.0; l];
-        buf[..n].copy_from_slice(&ys);
-        let mut spec = t.fft.make_output_vec();
-        t.fft
-            .process(&mut buf, &mut spec)
-            .map_err(|e| Error::Input(format!("FOS: FFT failed: {e}")))?;
+        let sp = Spectrum::of(y, scale, &t)?;
         let nf = n as f64;
-        let mean_square = ys.iter().map(|v| v * v).sum::<f64>() / nf;
-        let mean = spec[0].re / nf;
-        let variance = (mean_square - mean * mean).max(0.0);
-
         let cands = self.candidates(n, fs_hz);
-        let ycos = cands.iter().map(|c| spec[c.k].re / nf).collect();
-        let ysin = cands.iter().map(|c| -spec[c.k].im / nf).collect();
+        let ycos = cands.iter().map(|c| sp.spec[c.k].re / nf).collect();
+        let ysin = cands.iter().map(|c| -sp.spec[c.k].im / nf).collect();
         let n_cands = cands.iter().filter(|c| c.selectable).count();
-        let shared = self.cross_slots(n, fs_hz, &cands, l);
+        let shared = self.cross_slots(n, fs_hz, &cands, t.l);
         let mut s = Search::new(&t, cands, ycos, ysin, p.collinearity_floor, shared);
-        let cfg = RunCfg {
+        let out = s.run(&self.run_cfg(n, &sp));
+        // The members sampled on the segment, one row of N per member.
+        let rows = sampled_rows(&s, &t, n);
+        let a = refined(&s, &rows, sp.ys, n);
+        let (terms, synthesized) = self.terms(&s, &out, &a, &rows, &t, fs_hz, scale);
+        let s2 = scale * scale;
+        Ok(FosFit {
+            report: FosReport {
+                terms,
+                stop: out.stop.into(),
+                mean_square: sp.mean_square * s2,
+                variance: sp.variance * s2,
+                mse: s.mse(sp.mean_square) * s2,
+                candidates: n_cands,
+                passes: out.passes_run,
+                replacements: out.replacements,
+                dropped: out.dropped,
+            },
+            synthesized,
+        })
+    }
+
+    /// The search settings of one segment.
+    fn run_cfg(&self, n: usize, sp: &Spectrum) -> RunCfg {
+        let p = &self.params;
+        RunCfg {
             n,
-            mean_square,
-            accept_q: p.acceptance_fraction * variance,
+            mean_square: sp.mean_square,
+            accept_q: p.acceptance_fraction * sp.variance,
             max_terms: p.max_terms,
             mse_ratio: p.mse_ratio,
             white_noise: p.white_noise_test,
@@ -582,25 +581,27 @@ impl Fos {
                 Constant::None => ConstMode::None,
             },
             passes: p.iterative_passes,
-        };
-        let out = s.run(&cfg);
-
-        let mut a = s.coefficients();
-        // The members sampled on the segment, one row of N per member.
-        let rows = sampled_rows(&s, &t, n);
-        // One step of iterative refinement with the sampled residual (corrected
-        // semi-normal equations, Björck 1987, BIT 27:534): FOS works on the
-        // normal equations, whose rounding error grows with cond(A)², while the
-        // refined weights are as accurate as a QR least-squares fit. Cost O(N·M).
-        if !a.is_empty() {
-            let mut resid = ys;
-            subtract_model(&mut resid, &rows, &a);
-            let b: Vec<f64> = dots(&resid, &rows, n).into_iter().map(|v| v / nf).collect();
-            for (a, d) in a.iter_mut().zip(s.solve(&b)) {
-                *a += d;
-            }
         }
-        let (slo, shi) = grid_range(p.synthesis_hz.unwrap_or(p.band_hz), l, fs_hz);
+    }
+
+    /// The selected terms in signal units, and the synthesis of those in the synthesis range.
+    #[allow(clippy::too_many_arguments)]
+    fn terms(
+        &self,
+        s: &Search<'_>,
+        out: &RunOut,
+        a: &[f64],
+        rows: &[f64],
+        t: &tables::Tables,
+        fs_hz: f64,
+        scale: f64,
+    ) -> (Vec<FosTerm>, Vec<f64>) {
+        let (n, l) = (t.l / self.params.resolution, t.l);
+        let (slo, shi) = grid_range(
+            self.params.synthesis_hz.unwrap_or(self.params.band_hz),
+            l,
+            fs_hz,
+        );
         let mut synthesized = vec![0.0; n];
         let mut terms = Vec::with_capacity(out.groups.len());
         let mut mi = 0;
@@ -623,7 +624,7 @@ impl Fos {
             let k = s.cands[g.cand].k;
             let synth = k >= slo && k <= shi;
             if synth {
-                synthesize(&mut synthesized, ac, as_, [rc, rs], k, &t);
+                synthesize(&mut synthesized, ac, as_, [rc, rs], k, t);
             }
             // a_c cos x + a_s sin x = A cos(x + φ), A = hypot, φ = atan2(−a_s, a_c);
             // the constant keeps its sign as the amplitude.
@@ -643,27 +644,109 @@ impl Fos {
                 synthesized: synth,
             });
         }
-        let s2 = scale * scale;
-        Ok(FosFit {
-            report: FosReport {
-                terms,
-                stop: match out.stop {
-                    Stop::MaxTerms => StopReason::MaxTerms,
-                    Stop::MseRatio => StopReason::MseRatio,
-                    Stop::WhiteNoise => StopReason::WhiteNoise,
-                    Stop::Acceptance => StopReason::Acceptance,
-                    Stop::NoCandidates => StopReason::NoCandidates,
-                },
-                mean_square: mean_square * s2,
-                variance: variance * s2,
-                mse: s.mse(mean_square) * s2,
-                candidates: n_cands,
-                passes: out.passes_run,
-                replacements: out.replacements,
-                dropped: out.dropped,
-            },
-            synthesized,
+        (terms, synthesized)
+    }
+}
+
+/// Refuse a sampling rate or samples FOS cannot work with.
+fn check_segment(y: &[f64], fs_hz: f64) -> Result<()> {
+    if !(fs_hz.is_finite() && fs_hz > 0.0) {
+        return Err(Error::Input(format!(
+            "FOS: sampling rate must be positive and finite, got {fs_hz}"
+        )));
+    }
+    if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+        return Err(Error::Input(format!(
+            "FOS: segment sample {i} is not finite ({})",
+            y[i]
+        )));
+    }
+    Ok(())
+}
+
+/// The scaled segment and its zero-padded spectrum, mean square and variance.
+struct Spectrum {
+    ys: Vec<f64>,
+    spec: Vec<realfft::num_complex::Complex<f64>>,
+    mean_square: f64,
+    variance: f64,
+}
+
+impl Spectrum {
+    /// Correlations with y for every grid frequency from one zero-padded FFT:
+    /// Y_k = Σ y_n e^{−i2πkn/L}, so Σ y cos = Re Y_k and Σ y sin = −Im Y_k.
+    fn of(y: &[f64], scale: f64, t: &tables::Tables) -> Result<Spectrum> {
+        let n = y.len();
+        // The FFT uses its input as scratch, so the scaled segment is kept apart.
+        let ys: Vec<f64> = y.iter().map(|v| v / scale).collect();
+        let mut buf = vec![0.0; t.l];
+        buf[..n].copy_from_slice(&ys);
+        let mut spec = t.fft.make_output_vec();
+        t.fft
+            .process(&mut buf, &mut spec)
+            .map_err(|e| Error::Internal(format!("FOS: FFT failed: {e}")))?;
+        let nf = n as f64;
+        let mean_square = ys.iter().map(|v| v * v).sum::<f64>() / nf;
+        let mean = spec[0].re / nf;
+        let variance = (mean_square - mean * mean).max(0.0);
+        Ok(Spectrum {
+            ys,
+            spec,
+            mean_square,
+            variance,
         })
+    }
+}
+
+/// The search's weights after one step of iterative refinement with the sampled residual
+/// (corrected semi-normal equations, Björck 1987, BIT 27:534): FOS works on the normal
+/// equations, whose rounding error grows with cond(A)², while the refined weights are as
+/// accurate as a QR least-squares fit. Cost O(N·M).
+fn refined(s: &Search<'_>, rows: &[f64], ys: Vec<f64>, n: usize) -> Vec<f64> {
+    let mut a = s.coefficients();
+    if !a.is_empty() {
+        let mut resid = ys;
+        subtract_model(&mut resid, rows, &a);
+        let b: Vec<f64> = dots(&resid, rows, n)
+            .into_iter()
+            .map(|v| v / n as f64)
+            .collect();
+        for (a, d) in a.iter_mut().zip(s.solve(&b)) {
+            *a += d;
+        }
+    }
+    a
+}
+
+impl From<Stop> for StopReason {
+    fn from(s: Stop) -> StopReason {
+        match s {
+            Stop::MaxTerms => StopReason::MaxTerms,
+            Stop::MseRatio => StopReason::MseRatio,
+            Stop::WhiteNoise => StopReason::WhiteNoise,
+            Stop::Acceptance => StopReason::Acceptance,
+            Stop::NoCandidates => StopReason::NoCandidates,
+        }
+    }
+}
+
+impl FosFit {
+    /// The fit of an empty or all-zero segment: no terms, a zero model.
+    fn empty(n: usize) -> FosFit {
+        FosFit {
+            report: FosReport {
+                terms: Vec::new(),
+                stop: StopReason::NoCandidates,
+                mean_square: 0.0,
+                variance: 0.0,
+                mse: 0.0,
+                candidates: 0,
+                passes: 0,
+                replacements: 0,
+                dropped: 0,
+            },
+            synthesized: vec![0.0; n],
+        }
     }
 }
 

@@ -37,6 +37,24 @@ pub enum SegmentDetail {
     },
 }
 
+impl SegmentDetail {
+    /// The sinusoidal terms the method fitted, in model order (none for methods that fit no model).
+    pub fn terms(&self) -> &[fos::FosTerm] {
+        match self {
+            SegmentDetail::Fos(r) => &r.terms,
+            _ => &[],
+        }
+    }
+
+    /// Why the method's search of the segment stopped (snake_case), for methods that search.
+    pub fn stop_reason(&self) -> Option<&'static str> {
+        match self {
+            SegmentDetail::Fos(r) => Some(r.stop.name()),
+            _ => None,
+        }
+    }
+}
+
 /// Diagnostics of one segment of one axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SegmentReport {
@@ -64,6 +82,12 @@ pub struct Denoised {
 pub trait Denoiser: Send + Sync {
     /// De-noise one segment sampled at `fs_hz`; the output has the same length.
     fn denoise_segment(&self, segment: &[f64], fs_hz: f64) -> Result<(Vec<f64>, SegmentDetail)>;
+
+    /// Refuse a segment length the method cannot process (e.g. a wavelet level too deep for it),
+    /// so a scenario fails before any output is written rather than mid-run.
+    fn check_segment_len(&self, _len: usize) -> Result<()> {
+        Ok(())
+    }
 
     /// De-noise a whole signal segment by segment.
     fn denoise(&self, signal: &[f64], fs_hz: f64, seg: &Segmentation) -> Result<Denoised> {
@@ -96,29 +120,71 @@ pub struct MethodConfig {
     pub axes: BTreeMap<String, toml::Table>,
 }
 
-/// The kinds the registry knows, for error messages and `--help`.
-pub const KINDS: [&str; 5] = ["raw", "fos", "wavelet", "butterworth", "moving_average"];
+/// One registered method kind: its scenario name, what it is, and its builder.
+pub struct MethodKind {
+    /// The `kind` written in a scenario.
+    pub name: &'static str,
+    /// One line for listings and errors.
+    pub about: &'static str,
+    /// Build the de-noiser of one axis from its parameter table; the `&str` names the table.
+    pub build: fn(&toml::Table, &str) -> Result<Box<dyn Denoiser>>,
+}
+
+/// Every method kind: adding a de-noiser is one file plus one entry here.
+pub const METHODS: &[MethodKind] = &[
+    MethodKind {
+        name: "raw",
+        about: "the signal as recorded (the paper's NSY)",
+        build: |p, c| Ok(Box::new(raw::Raw::from_table(p, c)?)),
+    },
+    MethodKind {
+        name: "fos",
+        about: "Fast Orthogonal Search over sinusoid candidates (Korenberg)",
+        build: |p, c| Ok(Box::new(fos::Fos::from_table(p, c)?)),
+    },
+    MethodKind {
+        name: "wavelet",
+        about: "Daubechies wavelet thresholding, MATLAB wden semantics",
+        build: |p, c| Ok(Box::new(wavelet::Wavelet::from_table(p, c)?)),
+    },
+    MethodKind {
+        name: "butterworth",
+        about: "zero-phase Butterworth low-pass",
+        build: |p, c| Ok(Box::new(butterworth::Butterworth::from_table(p, c)?)),
+    },
+    MethodKind {
+        name: "moving_average",
+        about: "centred moving average",
+        build: |p, c| Ok(Box::new(moving_average::MovingAverage::from_table(p, c)?)),
+    },
+];
+
+/// The registered kind called `name`.
+pub fn method_kind(name: &str) -> Option<&'static MethodKind> {
+    METHODS.iter().find(|m| m.name == name)
+}
+
+/// The registered kind names, comma-separated, for error messages.
+pub fn kind_names() -> String {
+    METHODS
+        .iter()
+        .map(|m| m.name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
 
 /// Build one method's de-noiser from its kind and a parameter table.
 ///
 /// `context` names where the table came from, for error messages.
 pub fn build(kind: &str, params: &toml::Table, context: &str) -> Result<Box<dyn Denoiser>> {
-    match kind {
-        "raw" => Ok(Box::new(raw::Raw::from_table(params, context)?)),
-        "fos" => Ok(Box::new(fos::Fos::from_table(params, context)?)),
-        "wavelet" => Ok(Box::new(wavelet::Wavelet::from_table(params, context)?)),
-        "butterworth" => Ok(Box::new(butterworth::Butterworth::from_table(
-            params, context,
-        )?)),
-        "moving_average" => Ok(Box::new(moving_average::MovingAverage::from_table(
-            params, context,
-        )?)),
-        other => Err(Error::invalid(
+    let Some(k) = method_kind(kind) else {
+        return Err(Error::invalid(
             context,
             "kind",
-            format!("unknown method `{other}`; known: {}", KINDS.join(", ")),
-        )),
-    }
+            format!("unknown method `{kind}`; known: {}", kind_names()),
+        ));
+    };
+    (k.build)(params, context)
 }
 
 /// Deserialize a method's parameter struct from a table, naming the context on error.
@@ -171,6 +237,37 @@ impl AxisMethods {
             }
         };
         Ok((c.imu, c.reports))
+    }
+
+    /// Check every axis's de-noiser accepts every segment window of an `n`-sample signal at `fs_hz`.
+    pub fn check_segments(&self, ctx: &str, n: usize, fs_hz: f64) -> Result<()> {
+        let duration_s = n as f64 / fs_hz;
+        if let Some(seg) = self.segmentation.segment_s
+            && seg > duration_s * (1.0 + 1e-12)
+        {
+            return Err(Error::invalid(
+                format!("{ctx}: method `{}`", self.label),
+                "segmentation.segment_s",
+                format!(
+                    "{seg} s is longer than the signal ({} s): use a shorter segment, or leave segment_s out for one segment over the whole signal",
+                    (duration_s * 1e3).round() / 1e3
+                ),
+            ));
+        }
+        let mut lens: Vec<usize> = self
+            .segmentation
+            .windows(n, fs_hz)
+            .iter()
+            .map(|(a, b)| b - a)
+            .collect();
+        lens.sort_unstable();
+        lens.dedup();
+        for d in &self.per_axis {
+            for &len in &lens {
+                d.check_segment_len(len)?;
+            }
+        }
+        Ok(())
     }
 
     /// De-noise all six axes of `imu` as they are (no compensation).
@@ -229,5 +326,32 @@ impl MethodConfig {
             segmentation: self.segmentation.clone(),
             per_axis,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn registry_names_are_unique_and_an_unknown_kind_lists_them_all() {
+        let mut names: Vec<_> = METHODS.iter().map(|m| m.name).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), METHODS.len());
+        let e = build("kalman", &toml::Table::new(), "s.toml")
+            .err()
+            .unwrap()
+            .to_string();
+        for m in METHODS {
+            assert!(e.contains(m.name), "{e}");
+        }
+    }
+
+    #[test]
+    fn raw_builds_from_an_empty_table() {
+        let d = build("raw", &toml::Table::new(), "s.toml").unwrap();
+        let (y, detail) = d.denoise_segment(&[1.0, 2.0], 1.0).unwrap();
+        assert_eq!((y, detail), (vec![1.0, 2.0], SegmentDetail::None));
     }
 }

@@ -109,6 +109,18 @@ impl Segmentation {
     }
 }
 
+impl Segmentation {
+    /// The windows `(first, end)` each segment is de-noised over: its bounds extended by the
+    /// overlap on both sides, clipped to the signal. `apply` and the up-front checks share them.
+    pub fn windows(&self, n: usize, fs_hz: f64) -> Vec<(usize, usize)> {
+        let ov = (self.overlap_s * fs_hz).round() as usize;
+        self.bounds(n, fs_hz)
+            .into_iter()
+            .map(|(start, len)| (start.saturating_sub(ov), (start + len + ov).min(n)))
+            .collect()
+    }
+}
+
 /// Apply `f` to each segment of `signal` and join the results.
 pub fn apply<F>(signal: &[f64], fs_hz: f64, seg: &Segmentation, mut f: F) -> Result<Denoised>
 where
@@ -120,10 +132,7 @@ where
     let mut out = vec![0.0; n];
     let mut weight = vec![0.0; n];
     let mut segments = Vec::with_capacity(bounds.len());
-    for &(start, len) in &bounds {
-        // Extend each segment by the overlap on both sides, clipped to the signal.
-        let a = start.saturating_sub(ov);
-        let b = (start + len + ov).min(n);
+    for (&(start, len), (a, b)) in bounds.iter().zip(seg.windows(n, fs_hz)) {
         let (y, detail) = f(&signal[a..b])?;
         if y.len() != b - a {
             return Err(Error::Input(format!(

@@ -14,7 +14,26 @@ use serde::Deserialize;
 use crate::error::{Error, Result};
 
 pub use runner::{Prepared, RunOutput};
-pub use store::{RunOptions, Shard, merge, run};
+pub use store::{RunOptions, SCENARIO_COPY, Shard, merge, run};
+
+/// The noisy IMU of the first `runs` Monte Carlo runs of a scenario, with a `run` column
+/// (what `insbench noise` writes, for inspection and `insbench allan`).
+pub fn noisy_table(s: &crate::scenario::Scenario, runs: usize) -> Result<crate::io::Table> {
+    use crate::io::{Column, Table};
+    let r = s.reference()?;
+    let model = s.imu.resolve(&s.context())?;
+    let mut all = Table::new();
+    for run in 0..runs as u64 {
+        let noisy = crate::sensors::corrupt(&model, &r.imu, s.seed, run);
+        let mut t = Table::new();
+        t.push("run", Column::I64(vec![run as i64; noisy.len()]));
+        let imu = crate::io::reference::imu_table(&noisy);
+        t.names.extend(imu.names);
+        t.columns.extend(imu.columns);
+        all.append(&t)?;
+    }
+    Ok(all)
+}
 
 fn default_runs() -> usize {
     20
@@ -58,6 +77,13 @@ impl OutageMode {
             OutageMode::FreeInertial => "free_inertial",
             OutageMode::Kf => "kf",
         }
+    }
+
+    /// The mode of a [`OutageMode::name`] (as read back from a result table).
+    pub fn from_name(name: &str) -> Option<OutageMode> {
+        [OutageMode::FreeInertial, OutageMode::Kf]
+            .into_iter()
+            .find(|m| m.name() == name)
     }
 }
 

@@ -9,6 +9,33 @@ use super::metrics::{NavMetrics, SeriesStats};
 use super::runner::MethodRun;
 use crate::axis::Axis;
 
+/// Names of the metrics that tables, figures and the sweep refer to: each written once,
+/// here, and used by the registry below and everywhere else.
+/// Maximum horizontal position error, m (whole run; per window in outages.parquet).
+pub const MAX_HORIZ: &str = "max_horiz_err_m";
+/// Mean horizontal position error, m.
+pub const MEAN_HORIZ: &str = "mean_horiz_err_m";
+/// Horizontal position error at the end, m (Table 6 at each outage's end).
+pub const FINAL_HORIZ: &str = "final_horiz_err_m";
+/// Maximum vertical position error, m.
+pub const MAX_VERT: &str = "max_vert_err_m";
+/// Maximum velocity error norm, m/s.
+pub const MAX_VEL: &str = "max_vel_err_mps";
+/// Maximum attitude error angle, rad.
+pub const MAX_ATT: &str = "max_att_err_rad";
+/// Maximum horizontal error averaged over the outage windows, m.
+pub const OUTAGE_AVG_MAX_HORIZ: &str = "outage_avg_max_horiz_err_m";
+/// Mean horizontal error averaged over the outage windows, m.
+pub const OUTAGE_AVG_MEAN_HORIZ: &str = "outage_avg_mean_horiz_err_m";
+/// Improvement of the maximum horizontal error over the baseline, %.
+pub const IMP_MAX_HORIZ: &str = "improvement_max_horiz_pct";
+/// Improvement of the mean horizontal error over the baseline, %.
+pub const IMP_MEAN_HORIZ: &str = "improvement_mean_horiz_pct";
+/// Improvement of the final horizontal error over the baseline, % (outages.parquet).
+pub const IMP_FINAL_HORIZ: &str = "improvement_final_horiz_pct";
+/// Improvement of the z-gyro RMSE over the baseline, %.
+pub const IMP_RMSE_GYRO_Z: &str = "improvement_rmse_gyro_z_pct";
+
 /// How a metric's SI value is shown to people.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Unit {
@@ -130,23 +157,23 @@ fn stats(m: &MethodRun, f: fn(&NavMetrics) -> &SeriesStats) -> &SeriesStats {
 /// Every per-run metric, in `runs.parquet` column order.
 pub const RUN_METRICS: &[RunMetric] = &[
     nav(
-        "max_horiz_err_m",
+        MAX_HORIZ,
         "max horiz. error",
         M,
         Group::Position,
         |m| Some(m.whole.horiz.max),
-        Some("improvement_max_horiz_pct"),
+        Some(IMP_MAX_HORIZ),
     ),
     nav(
-        "mean_horiz_err_m",
+        MEAN_HORIZ,
         "mean horiz. error",
         M,
         Group::Position,
         |m| Some(m.whole.horiz.mean),
-        Some("improvement_mean_horiz_pct"),
+        Some(IMP_MEAN_HORIZ),
     ),
     nav(
-        "final_horiz_err_m",
+        FINAL_HORIZ,
         "final horiz. error",
         M,
         Group::Position,
@@ -154,7 +181,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         None,
     ),
     nav(
-        "max_vert_err_m",
+        MAX_VERT,
         "max vert. error",
         M,
         Group::Navigation,
@@ -170,7 +197,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         None,
     ),
     nav(
-        "max_vel_err_mps",
+        MAX_VEL,
         "max velocity error",
         MPS,
         Group::Navigation,
@@ -186,7 +213,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         None,
     ),
     nav(
-        "max_att_err_rad",
+        MAX_ATT,
         "max attitude error",
         RAD,
         Group::Navigation,
@@ -202,7 +229,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         None,
     ),
     nav(
-        "outage_avg_max_horiz_err_m",
+        OUTAGE_AVG_MAX_HORIZ,
         "outage avg. max horiz. error",
         M,
         Group::Outage,
@@ -210,7 +237,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         None,
     ),
     nav(
-        "outage_avg_mean_horiz_err_m",
+        OUTAGE_AVG_MEAN_HORIZ,
         "outage avg. mean horiz. error",
         M,
         Group::Outage,
@@ -295,7 +322,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         RADPS,
         Group::Signal,
         |m| Some(m.rmse[Axis::GyroZ.index()]),
-        Some("improvement_rmse_gyro_z_pct"),
+        Some(IMP_RMSE_GYRO_Z),
     ),
     nav(
         "rmse_acc_x_mps2",

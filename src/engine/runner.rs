@@ -1,8 +1,12 @@
 //! One Monte Carlo run: noise, every method on that same noise, mechanization
 //! and metrics; and the result tables built from a batch of runs.
 
+use super::registry::{
+    FINAL_HORIZ, IMP_FINAL_HORIZ, IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_ATT, MAX_HORIZ, MAX_VEL,
+    MAX_VERT, MEAN_HORIZ,
+};
 use crate::axis::Axis;
-use crate::denoise::{AxisMethods, Compensate, NavFrame, SegmentDetail, SegmentReport, compensate};
+use crate::denoise::{AxisMethods, Compensate, NavFrame, SegmentReport, compensate};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
 use crate::engine::metrics::{EpochError, NavMetrics, epoch_error, improvement_pct, rmse};
@@ -15,6 +19,7 @@ use crate::motion::{self, Reference};
 use crate::nav::{self, NavState};
 use crate::scenario::Scenario;
 use crate::sensors::{self, ErrorModel};
+use std::ops::Range;
 
 /// Everything that is the same for all runs of a scenario, computed once.
 pub struct Prepared {
@@ -38,7 +43,7 @@ impl Prepared {
     /// Build the reference, the error model and the methods of a scenario.
     pub fn new(scenario: Scenario) -> Result<Prepared> {
         let ctx = scenario.context();
-        let reference = motion::reference(&scenario)?;
+        let reference = scenario.reference()?;
         let model = scenario.imu.resolve(&ctx)?;
         let methods = scenario
             .methods
@@ -96,10 +101,10 @@ impl Prepared {
     fn reference_for(&self, run: u64) -> Result<std::borrow::Cow<'_, Reference>> {
         match &self.scenario.motion.random {
             Some(r) if r.per_run && run != 0 => {
-                let motion = motion::motion_for(&self.scenario, run);
+                let flight = self.scenario.flight();
+                let motion = motion::motion_for(&flight, run);
                 Ok(std::borrow::Cow::Owned(motion::reference_of(
-                    &self.scenario,
-                    &motion,
+                    &flight, &motion,
                 )?))
             }
             _ => Ok(std::borrow::Cow::Borrowed(&self.reference)),
@@ -158,83 +163,109 @@ impl Prepared {
         ctx: &RunContext,
     ) -> Result<MethodRun> {
         let reference = ctx.reference;
+        let (imu, reports, solved) = self.denoised(m, noisy, reference)?;
+        let fos_terms = term_rows(&reports);
+        let rmse = std::array::from_fn(|i| rmse(&imu.axes[i], &reference.imu.axes[i]));
+        let nav = match ctx.gps {
+            None => self.free_inertial(ctx, &imu, solved.as_deref()),
+            Some((cfg, fixes)) => self.filtered(ctx, cfg, fixes, &imu),
+        };
+        let whole = NavMetrics::of(&nav.errors);
+        let series = ctx.keep.then_some(Series {
+            positions: nav.positions,
+            errors: nav.errors,
+            outage_errors: nav.outage_series,
+            signals: imu,
+        });
+        Ok(MethodRun {
+            whole,
+            outages: nav.outages,
+            rmse,
+            fos_terms,
+            series,
+            kf: nav.kf,
+        })
+    }
+
+    /// The method's output, its segment reports and, with `compensate = "nav"`, the
+    /// solution the compensation already mechanized from the initial state (reused by
+    /// the metric pass).
+    fn denoised(
+        &self,
+        m: &AxisMethods,
+        noisy: &ImuSeries,
+        reference: &Reference,
+    ) -> Result<Denoised> {
         let frame = NavFrame {
             earth: &self.earth,
             initial: &reference.states[0],
             reference: &reference.states,
         };
-        // With `nav` the compensation already mechanized the de-noised output
-        // from the initial state: the metric pass reuses that solution.
-        let (imu, reports, solved) = if m.compensate == Compensate::Nav {
+        if m.compensate == Compensate::Nav {
             let c = compensate::with_nav(m, noisy, &frame)?;
-            (c.imu, c.reports, Some(c.advanced))
+            Ok((c.imu, c.reports, Some(c.advanced)))
         } else {
             let (imu, reports) = m.apply(noisy, Some(&frame))?;
-            (imu, reports, None)
+            Ok((imu, reports, None))
+        }
+    }
+
+    /// Free-inertial errors of the whole run, and of each outage window mechanized again
+    /// from the reference at its start.
+    fn free_inertial(
+        &self,
+        ctx: &RunContext,
+        imu: &ImuSeries,
+        solved: Option<&[NavState]>,
+    ) -> Navigated {
+        let (reference, keep) = (ctx.reference, ctx.keep);
+        // Positions come from the same mechanization pass, for kept runs only.
+        let mut positions = Vec::new();
+        let errors = match solved {
+            Some(states) => self.errors_of(reference, states, keep.then_some(&mut positions)),
+            None => self.errors(
+                reference,
+                &reference.states[0],
+                imu,
+                0,
+                keep.then_some(&mut positions),
+            ),
         };
-        let fos_terms = fos_rows(&reports);
-        let rmse = std::array::from_fn(|i| rmse(&imu.axes[i], &reference.imu.axes[i]));
-        let keep = ctx.keep;
-        let mut outages = Vec::with_capacity(self.outages.len());
-        let mut outage_series = Vec::new();
-        let (errors, positions, kf_stats) = match ctx.gps {
-            None => {
-                // Positions come from the same mechanization pass, for kept runs only.
-                let mut positions = Vec::new();
-                let errors = match &solved {
-                    Some(states) => {
-                        self.errors_of(reference, states, keep.then_some(&mut positions))
-                    }
-                    None => self.errors(
-                        reference,
-                        &reference.states[0],
-                        &imu,
-                        0,
-                        keep.then_some(&mut positions),
-                    ),
-                };
-                for &(k0, k1) in &self.outages {
-                    let e = self.errors(
-                        reference,
-                        &reference.states[k0],
-                        &imu.slice(k0..k1),
-                        k0,
-                        None,
-                    );
-                    outages.push(NavMetrics::of(&e));
-                    if keep {
-                        outage_series.push(e);
-                    }
-                }
-                (errors, positions, None)
+        let mut nav = Navigated::new(errors, positions, None);
+        for &(k0, k1) in &self.outages {
+            let e = self.errors(
+                reference,
+                &reference.states[k0],
+                &imu.slice(k0..k1),
+                k0,
+                None,
+            );
+            nav.outages.push(NavMetrics::of(&e));
+            if keep {
+                nav.outage_series.push(e);
             }
-            Some((cfg, fixes)) => {
-                let (errors, positions, stats) = self.aided(ctx, cfg, fixes, &imu);
-                for &(k0, k1) in &self.outages {
-                    let e = &errors[k0..=k1];
-                    outages.push(NavMetrics::of(e));
-                    if keep {
-                        outage_series.push(e.to_vec());
-                    }
-                }
-                (errors, positions, Some(stats))
+        }
+        nav
+    }
+
+    /// Errors of the INS/GPS filter solution; each outage window is a stretch of it.
+    fn filtered(
+        &self,
+        ctx: &RunContext,
+        cfg: &kf::GpsConfig,
+        fixes: &[kf::GpsFix],
+        imu: &ImuSeries,
+    ) -> Navigated {
+        let (errors, positions, stats) = self.aided(ctx, cfg, fixes, imu);
+        let mut nav = Navigated::new(errors, positions, Some(stats));
+        for &(k0, k1) in &self.outages {
+            let e = &nav.errors[k0..=k1];
+            nav.outages.push(NavMetrics::of(e));
+            if ctx.keep {
+                nav.outage_series.push(e.to_vec());
             }
-        };
-        let whole = NavMetrics::of(&errors);
-        let series = keep.then_some(Series {
-            positions,
-            errors,
-            outage_errors: outage_series,
-            signals: imu,
-        });
-        Ok(MethodRun {
-            whole,
-            outages,
-            rmse,
-            fos_terms,
-            series,
-            kf: kf_stats,
-        })
+        }
+        nav
     }
 
     /// Mechanize `imu` from `init` (reference epoch `k0`) and compare every epoch with the reference.
@@ -290,28 +321,28 @@ impl Prepared {
         let mut errors = Vec::with_capacity(n + 1);
         let mut positions = Vec::with_capacity(if ctx.keep { n + 1 } else { 0 });
         let mut end_sigma = vec![0.0; self.outages.len()];
-        let summary = kf::run(
-            &self.earth,
+        let inputs = kf::AidedRun {
+            earth: &self.earth,
             cfg,
-            &self.model,
-            &reference.states[0],
+            model: &self.model,
+            init_true: &reference.states[0],
             imu,
             fixes,
-            &self.outages,
-            ctx.seed,
-            ctx.run,
-            |e| {
-                errors.push(epoch_error(&self.earth, &reference.states[e.k], e.state));
-                if ctx.keep {
-                    positions.push((e.state.lat_rad, e.state.lon_rad, e.state.h_m));
+            outages: &self.outages,
+            seed: ctx.seed,
+            run: ctx.run,
+        };
+        let summary = kf::run(&inputs, |e| {
+            errors.push(epoch_error(&self.earth, &reference.states[e.k], e.state));
+            if ctx.keep {
+                positions.push((e.state.lat_rad, e.state.lon_rad, e.state.h_m));
+            }
+            for (i, &(_, k1)) in self.outages.iter().enumerate() {
+                if e.k == k1 {
+                    end_sigma[i] = (e.p[(0, 0)] + e.p[(1, 1)]).sqrt();
                 }
-                for (i, &(_, k1)) in self.outages.iter().enumerate() {
-                    if e.k == k1 {
-                        end_sigma[i] = (e.p[(0, 0)] + e.p[(1, 1)]).sqrt();
-                    }
-                }
-            },
-        );
+            }
+        });
         let stats = KfStats {
             mean_nis: summary.mean_nis,
             updates: summary.updates,
@@ -330,27 +361,26 @@ struct RunContext<'a> {
     keep: bool,
 }
 
-/// FOS terms of every segment of every axis, as table rows (other methods report none).
-fn fos_rows(reports: &[Vec<SegmentReport>]) -> Vec<FosRow> {
+/// The fitted terms of every segment of every axis, as table rows (methods that fit none give none).
+fn term_rows(reports: &[Vec<SegmentReport>]) -> Vec<FosRow> {
     let mut rows = Vec::new();
     for (axis, segments) in Axis::ALL.into_iter().zip(reports) {
         for (si, seg) in segments.iter().enumerate() {
-            if let SegmentDetail::Fos(rep) = &seg.detail {
-                for (ti, term) in rep.terms.iter().enumerate() {
-                    rows.push(FosRow {
-                        axis,
-                        segment: si,
-                        start: seg.start,
-                        len: seg.len,
-                        term: ti,
-                        freq_hz: term.freq_hz,
-                        amplitude: term.amplitude,
-                        phase_rad: term.phase_rad,
-                        mse_reduction: term.mse_reduction,
-                        synthesized: term.synthesized,
-                        stop: format!("{:?}", rep.stop),
-                    });
-                }
+            let stop = seg.detail.stop_reason();
+            for (ti, term) in seg.detail.terms().iter().enumerate() {
+                rows.push(FosRow {
+                    axis,
+                    segment: si,
+                    start: seg.start,
+                    len: seg.len,
+                    term: ti,
+                    freq_hz: term.freq_hz,
+                    amplitude: term.amplitude,
+                    phase_rad: term.phase_rad,
+                    mse_reduction: term.mse_reduction,
+                    synthesized: term.synthesized,
+                    stop,
+                });
             }
         }
     }
@@ -380,8 +410,8 @@ pub struct FosRow {
     pub mse_reduction: f64,
     /// Whether the term was synthesised.
     pub synthesized: bool,
-    /// Why the search of this segment stopped.
-    pub stop: String,
+    /// Why the search of this segment stopped (snake_case), if the method searches.
+    pub stop: Option<&'static str>,
 }
 
 /// Per-epoch series kept for chosen runs.
@@ -395,6 +425,35 @@ pub struct Series {
     pub outage_errors: Vec<Vec<EpochError>>,
     /// The method's output signals.
     pub signals: ImuSeries,
+}
+
+/// A method's output, its per-axis segment reports, and the solution a `nav`
+/// compensation mechanized on the way.
+type Denoised = (ImuSeries, Vec<Vec<SegmentReport>>, Option<Vec<NavState>>);
+
+/// One method's navigation errors in one run: whole run, outage windows, positions.
+struct Navigated {
+    errors: Vec<EpochError>,
+    positions: Vec<(f64, f64, f64)>,
+    outages: Vec<NavMetrics>,
+    outage_series: Vec<Vec<EpochError>>,
+    kf: Option<KfStats>,
+}
+
+impl Navigated {
+    fn new(
+        errors: Vec<EpochError>,
+        positions: Vec<(f64, f64, f64)>,
+        kf: Option<KfStats>,
+    ) -> Navigated {
+        Navigated {
+            errors,
+            positions,
+            outages: Vec::new(),
+            outage_series: Vec::new(),
+            kf,
+        }
+    }
 }
 
 /// Filter diagnostics of one method in one run (`outage_mode = "kf"`).
@@ -444,32 +503,85 @@ pub const TABLES: [&str; 6] = [
     "signals",
 ];
 
-/// Build the result tables of a batch of runs (rows ordered by run, then method).
-pub fn tables(p: &Prepared, seed: u64, outputs: &[RunOutput]) -> Vec<Table> {
-    let mut t: [TableBuilder; 6] = Default::default();
+/// Index in [`TABLES`] of the per-epoch errors of the series runs.
+const ERRORS: usize = 3;
+/// Index in [`TABLES`] of the de-noised signals of the series runs.
+const SIGNALS: usize = 5;
+
+/// Rows per piece when a per-epoch series is written to a chunk file (chunk files are
+/// read back whole by the merge, so their row groups do not reach the final files).
+pub const WRITE_SLICE_ROWS: usize = 64 * 1024;
+
+/// The row context of every method run of a batch, in row order (run, then method).
+fn method_runs<'a>(
+    p: &'a Prepared,
+    seed: u64,
+    outputs: &'a [RunOutput],
+) -> impl Iterator<Item = RowCtx<'a>> {
     let dt = 1.0 / p.scenario.sample_rate_hz;
-    for out in outputs {
+    outputs.iter().flat_map(move |out| {
         let base = p.baseline.map(|b| &out.methods[b]);
-        for (mi, m) in out.methods.iter().enumerate() {
-            let c = RowCtx {
-                p,
-                seed,
-                run: out.run,
-                mi,
-                m,
-                base,
-                dt,
-            };
-            runs_row(&mut t[0], &c);
-            outage_rows(&mut t[1], &c);
-            fos_term_rows(&mut t[2], &c);
-            if let Some(s) = &m.series {
-                let [_, _, _, errors, outage_errors, signals] = &mut t;
-                series_rows(errors, outage_errors, signals, s, &c);
-            }
+        out.methods.iter().enumerate().map(move |(mi, m)| RowCtx {
+            p,
+            seed,
+            run: out.run,
+            mi,
+            m,
+            base,
+            dt,
+        })
+    })
+}
+
+/// Build one result table, `TABLES[which]`, of a batch of runs (rows ordered by run,
+/// then method). One table at a time, so only one is in memory while it is written.
+pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Table {
+    let mut t = TableBuilder::default();
+    for c in method_runs(p, seed, outputs) {
+        match (which, &c.m.series) {
+            (0, _) => runs_row(&mut t, &c),
+            (1, _) => outage_rows(&mut t, &c),
+            (2, _) => fos_term_rows(&mut t, &c),
+            (ERRORS, Some(s)) => error_rows(&mut t, s, &c, 0..s.errors.len()),
+            (4, Some(s)) => outage_error_rows(&mut t, s, &c),
+            (SIGNALS, Some(s)) => signal_rows(&mut t, s, &c, 0..s.signals.len()),
+            _ => {}
         }
     }
-    t.map(TableBuilder::finish).into()
+    t.finish()
+}
+
+/// [`table`] handed to `emit` in pieces of at most [`WRITE_SLICE_ROWS`] per-epoch rows
+/// per method run, so a long series run is never held as one table.
+pub fn table_slices(
+    p: &Prepared,
+    seed: u64,
+    outputs: &[RunOutput],
+    which: usize,
+    mut emit: impl FnMut(Table) -> Result<()>,
+) -> Result<()> {
+    if which != ERRORS && which != SIGNALS {
+        return emit(table(p, seed, outputs, which));
+    }
+    for c in method_runs(p, seed, outputs) {
+        let Some(s) = &c.m.series else { continue };
+        let n = if which == ERRORS {
+            s.errors.len()
+        } else {
+            s.signals.len()
+        };
+        for a in (0..n).step_by(WRITE_SLICE_ROWS) {
+            let rows = a..(a + WRITE_SLICE_ROWS).min(n);
+            let mut t = TableBuilder::default();
+            if which == ERRORS {
+                error_rows(&mut t, s, &c, rows);
+            } else {
+                signal_rows(&mut t, s, &c, rows);
+            }
+            emit(t.finish())?;
+        }
+    }
+    Ok(())
 }
 
 /// What the rows of one method in one run share.
@@ -541,22 +653,22 @@ fn outage_rows(outages: &mut TableBuilder, c: &RowCtx) {
         t.int("outage", oi as i64);
         t.f("start_s", w.start_s);
         t.f("duration_s", w.duration_s);
-        t.f("max_horiz_err_m", o.horiz.max);
-        t.f("mean_horiz_err_m", o.horiz.mean);
-        t.f("final_horiz_err_m", o.horiz.last);
-        t.f("max_vert_err_m", o.vert.max);
-        t.f("max_vel_err_mps", o.vel.max);
-        t.f("max_att_err_rad", o.att.max);
+        t.f(MAX_HORIZ, o.horiz.max);
+        t.f(MEAN_HORIZ, o.horiz.mean);
+        t.f(FINAL_HORIZ, o.horiz.last);
+        t.f(MAX_VERT, o.vert.max);
+        t.f(MAX_VEL, o.vel.max);
+        t.f(MAX_ATT, o.att.max);
         t.opt(
-            "improvement_max_horiz_pct",
+            IMP_MAX_HORIZ,
             b.and_then(|b| improvement_pct(b.horiz.max, o.horiz.max)),
         );
         t.opt(
-            "improvement_mean_horiz_pct",
+            IMP_MEAN_HORIZ,
             b.and_then(|b| improvement_pct(b.horiz.mean, o.horiz.mean)),
         );
         t.opt(
-            "improvement_final_horiz_pct",
+            IMP_FINAL_HORIZ,
             b.and_then(|b| improvement_pct(b.horiz.last, o.horiz.last)),
         );
         t.str("outage_mode", p.scenario.evaluation.outage_mode.name());
@@ -589,22 +701,17 @@ fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx) {
         t.f("phase_rad", row.phase_rad);
         t.f("mse_reduction", row.mse_reduction);
         t.bool("synthesized", row.synthesized);
-        t.str("stop_reason", &row.stop);
+        t.opt_str("stop_reason", row.stop);
         t.end_row();
     }
 }
 
-/// The per-epoch rows of a kept run: errors, outage errors and signals.
-fn series_rows(
-    errors: &mut TableBuilder,
-    outage_errors: &mut TableBuilder,
-    signals: &mut TableBuilder,
-    s: &Series,
-    c: &RowCtx,
-) {
+/// Epochs `rows` of the navigation errors and positions of one kept method run.
+fn error_rows(errors: &mut TableBuilder, s: &Series, c: &RowCtx, rows: Range<usize>) {
     let RowCtx { p, run, mi, dt, .. } = *c;
     let label = &p.methods[mi].label;
-    for (k, (e, pos)) in s.errors.iter().zip(&s.positions).enumerate() {
+    let (e, pos) = (&s.errors[rows.clone()], &s.positions[rows.clone()]);
+    for (k, (e, pos)) in (rows.start..).zip(e.iter().zip(pos)) {
         let t = &mut *errors;
         t.int("run", run as i64);
         t.str("method", label);
@@ -621,6 +728,12 @@ fn series_rows(
         t.f("heading_err_rad", e.heading_rad);
         t.end_row();
     }
+}
+
+/// The per-epoch errors inside each outage window of one kept method run.
+fn outage_error_rows(outage_errors: &mut TableBuilder, s: &Series, c: &RowCtx) {
+    let RowCtx { p, run, mi, dt, .. } = *c;
+    let label = &p.methods[mi].label;
     for (oi, series) in s.outage_errors.iter().enumerate() {
         let k0 = p.outages[oi].0;
         for (k, e) in series.iter().enumerate() {
@@ -634,7 +747,13 @@ fn series_rows(
             t.end_row();
         }
     }
-    for k in 0..s.signals.len() {
+}
+
+/// Samples `rows` of the de-noised IMU of one kept method run.
+fn signal_rows(signals: &mut TableBuilder, s: &Series, c: &RowCtx, rows: Range<usize>) {
+    let RowCtx { p, run, mi, .. } = *c;
+    let label = &p.methods[mi].label;
+    for k in rows {
         let t = &mut *signals;
         t.int("run", run as i64);
         t.str("method", label);
@@ -687,6 +806,10 @@ impl TableBuilder {
         if let Column::Str(c) = self.slot(name, || Column::Str(Vec::new())) {
             c.push(v.to_string());
         }
+    }
+    fn opt_str(&mut self, name: &str, v: Option<&str>) {
+        // An absent text is the empty cell, written as NULL (see `Column::Str`).
+        self.str(name, v.unwrap_or(""));
     }
     fn bool(&mut self, name: &str, v: bool) {
         if let Column::Bool(c) = self.slot(name, || Column::Bool(Vec::new())) {

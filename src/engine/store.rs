@@ -3,23 +3,27 @@
 //! merge that turns chunks from one or many shards into the final files.
 //!
 //! Layout of an output folder:
-//! `manifest.toml`, `reference.parquet`, `chunks/cNNNNN.<table>.parquet` with
+//! `manifest.toml`, `scenario.toml` (a copy of the scenario file as run, which the report
+//! reads its settings from), `reference.parquet`, `chunks/cNNNNN.<table>.parquet` with
 //! a `cNNNNN.done` marker written last, and after merging the final
 //! `<table>.parquet` files plus `summary.parquet` and `summary.md`.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
+use arrow_array::{Array, Int64Array, RecordBatch};
+use arrow_schema::Schema;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::runner::{Prepared, TABLES, tables};
+use super::runner::{Prepared, TABLES, table_slices};
 use super::summary;
 use crate::error::{Error, Result};
 use crate::io::atomic::write_string;
-use crate::io::{Column, Table, TableWriter};
+use crate::io::{Table, TableWriter};
 use crate::scenario::Scenario;
 
 /// A shard `index` of `count` (`--shard K/N`): runs K, K+N, K+2N, …
@@ -101,7 +105,7 @@ impl Default for RunOptions {
 pub struct Manifest {
     /// Scenario name.
     pub scenario: String,
-    /// Hash of the scenario file's text.
+    /// Hash of the parsed scenario ([`fingerprint`]): comments and layout do not count.
     pub fingerprint: String,
     /// Master seed.
     pub seed: u64,
@@ -116,6 +120,38 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// The manifest of a parsed scenario (with `--runs`/`--seed` applied) and one shard.
+    fn of(scenario: &Scenario, text: &str, path: &Path, shard: Shard) -> Result<Manifest> {
+        Ok(Manifest {
+            scenario: scenario.name.clone(),
+            fingerprint: fingerprint(text, path)?,
+            seed: scenario.seed,
+            runs: scenario.evaluation.runs,
+            chunk_runs: scenario.evaluation.chunk_runs,
+            shard: shard.index,
+            shards: shard.count,
+        })
+    }
+
+    /// Whether `new` is this experiment with more runs (which extends the folder).
+    fn extends_to(&self, new: &Manifest) -> bool {
+        new.runs > self.runs
+            && Manifest {
+                runs: new.runs,
+                ..self.clone()
+            } == *new
+    }
+
+    /// The key-value metadata of the experiment's Parquet files.
+    fn metadata(&self) -> Vec<(String, String)> {
+        vec![
+            ("scenario".into(), self.scenario.clone()),
+            ("scenario_fingerprint".into(), self.fingerprint.clone()),
+            ("seed".into(), self.seed.to_string()),
+            ("runs".into(), self.runs.to_string()),
+        ]
+    }
+
     fn chunks(&self) -> Vec<Vec<u64>> {
         Shard {
             index: self.shard,
@@ -137,6 +173,8 @@ pub struct RunReport {
     pub computed: usize,
     /// Runs already present from an earlier, interrupted invocation.
     pub resumed: usize,
+    /// The summary table (as in `summary.parquet`), when the results are complete.
+    pub summary: Option<Table>,
     /// The summary table as Markdown, when the results are complete.
     pub summary_md: Option<String>,
 }
@@ -151,6 +189,40 @@ pub fn fnv1a(bytes: &[u8]) -> u64 {
     h
 }
 
+/// FNV-1a of the scenario as parsed TOML, re-serialised (comments, spacing and key order
+/// do not count), without `seed` and `evaluation.runs`, which the manifest records itself.
+pub fn fingerprint(text: &str, path: &Path) -> Result<String> {
+    let mut t: toml::Table = toml::from_str(text).map_err(|e| Error::Config {
+        file: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    t.remove("seed");
+    if let Some(toml::Value::Table(ev)) = t.get_mut("evaluation") {
+        ev.remove("runs");
+    }
+    let canonical = toml::to_string(&t).expect("a parsed table serialises");
+    Ok(format!("{:016x}", fnv1a(canonical.as_bytes())))
+}
+
+/// The copy of the scenario file in a results folder.
+pub const SCENARIO_COPY: &str = "scenario.toml";
+
+/// Copy the scenario text into `out`, headed by where it came from (the run count and seed
+/// of the folder are the manifest's, which `--runs`/`--seed` may have changed).
+fn write_scenario_copy(out: &Path, text: &str, source: &Path) -> Result<()> {
+    let copy = out.join(SCENARIO_COPY);
+    // A scenario run from inside its results folder (a sweep's combination) is its own copy.
+    if copy.canonicalize().ok() == source.canonicalize().ok() && copy.exists() {
+        return Ok(());
+    }
+    let body = format!(
+        "# Copy of {} as run by insbench {}; the folder's seed and run count are in manifest.toml.\n{text}",
+        source.display(),
+        env!("CARGO_PKG_VERSION")
+    );
+    write_string(&copy, &body)
+}
+
 fn chunk_dir(out: &Path) -> PathBuf {
     out.join("chunks")
 }
@@ -163,9 +235,30 @@ fn chunk_marker(out: &Path, j: usize) -> PathBuf {
     chunk_dir(out).join(format!("c{j:05}.done"))
 }
 
+fn chunk_partial(out: &Path, j: usize) -> PathBuf {
+    chunk_dir(out).join(format!("c{j:05}.partial"))
+}
+
+/// The runs a chunk kept from before an extension (empty for a chunk computed whole).
+fn kept_runs(out: &Path, j: usize) -> Result<Vec<u64>> {
+    let p = chunk_partial(out, j);
+    if !p.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(&p).map_err(|e| Error::read(&p, e))?;
+    text.split_whitespace()
+        .map(|w| {
+            w.parse().map_err(|_| Error::Data {
+                file: p.clone(),
+                message: format!("`{w}` is not a run number"),
+            })
+        })
+        .collect()
+}
+
 fn read_manifest(dir: &Path) -> Result<Manifest> {
     let p = dir.join("manifest.toml");
-    let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+    let text = std::fs::read_to_string(&p).map_err(|e| Error::read(&p, e))?;
     let m: Manifest = toml::from_str(&text).map_err(|e| Error::Config {
         file: p.clone(),
         message: crate::scenario::describe_toml_error(&text, &e),
@@ -188,9 +281,15 @@ fn read_manifest(dir: &Path) -> Result<Manifest> {
     Ok(m)
 }
 
-/// Run (or resume) the Monte Carlo experiment of a scenario file.
+/// Run (or resume, or extend) the Monte Carlo experiment of a scenario file.
+///
+/// Everything is validated before the output folder is touched, so a scenario
+/// that fails leaves nothing behind (and no manifest that would refuse the fix).
 pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
-    let text = std::fs::read_to_string(scenario_path).map_err(|e| Error::io(scenario_path, e))?;
+    if opts.jobs == Some(0) {
+        return Err(Error::invalid("--jobs", "jobs", "must be at least 1"));
+    }
+    let text = std::fs::read_to_string(scenario_path).map_err(|e| Error::read(scenario_path, e))?;
     let mut scenario = Scenario::parse(&text, scenario_path)?;
     if let Some(r) = opts.runs {
         if r == 0 {
@@ -205,93 +304,170 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("results").join(&scenario.name));
-    let manifest = Manifest {
-        scenario: scenario.name.clone(),
-        fingerprint: format!("{:016x}", fnv1a(text.as_bytes())),
-        seed: scenario.seed,
-        runs: scenario.evaluation.runs,
-        chunk_runs: scenario.evaluation.chunk_runs,
-        shard: opts.shard.index,
-        shards: opts.shard.count,
-    };
-    let mpath = out.join("manifest.toml");
+    let manifest = Manifest::of(&scenario, &text, scenario_path, opts.shard)?;
+    let seed = scenario.seed;
+    let prepared = Prepared::new(scenario)?;
     if opts.fresh {
-        let mut stale: Vec<PathBuf> = vec![chunk_dir(&out), mpath.clone(), out.join("report")];
-        for name in TABLES.iter().chain(&["summary", "reference"]) {
-            stale.push(out.join(format!("{name}.parquet")));
+        discard(&out)?;
+    }
+    open_folder(&out, &manifest)?;
+    write_scenario_copy(&out, &text, scenario_path)?;
+    // Always rewritten: a reference left by an earlier experiment must not survive.
+    write_reference(&prepared, &manifest, &out)?;
+    let (computed, total) = compute_chunks(&prepared, &manifest, &out, seed, opts)?;
+    // The reference trajectory and IMU are not needed by the merge.
+    drop(prepared);
+    let summary = if opts.shard.count == 1 {
+        Some(merge_summary(std::slice::from_ref(&out), &out)?)
+    } else {
+        None
+    };
+    let (summary, summary_md) = summary.unzip();
+    Ok(RunReport {
+        out,
+        computed,
+        resumed: total - computed,
+        summary,
+        summary_md,
+    })
+}
+
+/// Write reference.parquet; the table is dropped before the runs start.
+fn write_reference(prepared: &Prepared, manifest: &Manifest, out: &Path) -> Result<()> {
+    let mut reference = crate::io::reference::reference_table(&prepared.reference);
+    reference.metadata = manifest.metadata();
+    reference.write_parquet(&out.join("reference.parquet"))
+}
+
+/// `--fresh`: remove what an earlier experiment left in `out`.
+fn discard(out: &Path) -> Result<()> {
+    let mut stale: Vec<PathBuf> = vec![
+        chunk_dir(out),
+        out.join("manifest.toml"),
+        out.join(SCENARIO_COPY),
+        out.join("report"),
+    ];
+    for name in TABLES.iter().chain(&["summary", "reference"]) {
+        stale.push(out.join(format!("{name}.parquet")));
+    }
+    stale.push(out.join("summary.md"));
+    for p in stale {
+        let r = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+        match r {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(&p, e)),
+            _ => {}
         }
-        stale.push(out.join("summary.md"));
-        for p in stale {
-            let r = if p.is_dir() {
-                std::fs::remove_dir_all(&p)
-            } else {
-                std::fs::remove_file(&p)
-            };
-            match r {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(&p, e)),
+    }
+    Ok(())
+}
+
+/// Check `out` holds nothing or this experiment (or a smaller run count of it, which is
+/// extended), then write the manifest.
+fn open_folder(out: &Path, manifest: &Manifest) -> Result<()> {
+    let mpath = out.join("manifest.toml");
+    if mpath.exists() {
+        let old = read_manifest(out)?;
+        if old != *manifest {
+            if !old.extends_to(manifest) {
+                return Err(Error::Input(format!(
+                    "{} holds results of a different experiment ({} seed {} runs {} shard {}/{}, \
+                     scenario fingerprint {}); use another --out, or --fresh to discard them",
+                    out.display(),
+                    old.scenario,
+                    old.seed,
+                    old.runs,
+                    old.shard,
+                    old.shards,
+                    old.fingerprint
+                )));
+            }
+            forget_changed_chunks(out, &old, manifest)?;
+        }
+    }
+    std::fs::create_dir_all(chunk_dir(out)).map_err(|e| Error::io(chunk_dir(out), e))?;
+    let body = toml::to_string(manifest).expect("manifest serialises");
+    write_string(&mpath, &body)
+}
+
+/// Extending the run count can change which runs the last (partial) chunk holds:
+/// such chunks are computed again.
+fn forget_changed_chunks(out: &Path, old: &Manifest, new: &Manifest) -> Result<()> {
+    let (was, will) = (old.chunks(), new.chunks());
+    for (j, runs) in was.iter().enumerate() {
+        if will.get(j) == Some(runs) {
+            continue;
+        }
+        // A finished chunk the extension adds runs to keeps its runs: only the new ones
+        // are computed and appended (`cNNNNN.partial` names the kept runs).
+        if chunk_marker(out, j).exists() && will.get(j).is_some_and(|w| w.starts_with(runs)) {
+            let list: Vec<String> = runs.iter().map(u64::to_string).collect();
+            write_string(&chunk_partial(out, j), &list.join(" "))?;
+            let m = chunk_marker(out, j);
+            std::fs::remove_file(&m).map_err(|e| Error::io(&m, e))?;
+            continue;
+        }
+        for p in [chunk_marker(out, j), chunk_partial(out, j)]
+            .into_iter()
+            .chain(TABLES.iter().map(|name| chunk_file(out, j, name)))
+        {
+            match std::fs::remove_file(&p) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(Error::io(&p, e));
+                }
                 _ => {}
             }
         }
     }
-    if mpath.exists() {
-        let old = read_manifest(&out)?;
-        if old != manifest {
-            return Err(Error::Input(format!(
-                "{} holds results of a different experiment ({} seed {} runs {} shard {}/{}, \
-                 scenario hash {}); use another --out, or --fresh to discard them",
-                out.display(),
-                old.scenario,
-                old.seed,
-                old.runs,
-                old.shard,
-                old.shards,
-                old.fingerprint
-            )));
-        }
-    }
+    Ok(())
+}
 
-    let seed = scenario.seed;
-    // Build everything before touching the folder, so a scenario that fails
-    // here leaves no manifest that would block the corrected one.
-    let prepared = Prepared::new(scenario)?;
-    std::fs::create_dir_all(chunk_dir(&out)).map_err(|e| Error::io(chunk_dir(&out), e))?;
-    if !mpath.exists() {
-        let body = toml::to_string(&manifest).expect("manifest serialises");
-        write_string(&mpath, &body)?;
-    }
-    // Always rewritten: a reference left by an earlier experiment must not survive.
-    crate::io::reference::reference_table(&prepared.reference)
-        .write_parquet(&out.join("reference.parquet"))?;
-
+/// Compute the chunks without a marker; returns (runs computed, runs of the shard).
+fn compute_chunks(
+    prepared: &Prepared,
+    manifest: &Manifest,
+    out: &Path,
+    seed: u64,
+    opts: &RunOptions,
+) -> Result<(usize, usize)> {
     let chunks = manifest.chunks();
     let pending: Vec<usize> = (0..chunks.len())
-        .filter(|&j| !chunk_marker(&out, j).exists())
+        .filter(|&j| !chunk_marker(out, j).exists())
         .collect();
-    let todo: usize = pending.iter().map(|&j| chunks[j].len()).sum();
+    // Kept runs are the first runs of their chunk; anything else is computed again.
+    let kept: Vec<Vec<u64>> = pending
+        .iter()
+        .map(|&j| {
+            kept_runs(out, j).map(|k| {
+                if chunks[j].starts_with(&k) {
+                    k
+                } else {
+                    Vec::new()
+                }
+            })
+        })
+        .collect::<Result<_>>()?;
+    let todo: usize = pending
+        .iter()
+        .zip(&kept)
+        .map(|(&j, k)| chunks[j].len() - k.len())
+        .sum();
     let total: usize = chunks.iter().map(Vec::len).sum();
-    let bar = if opts.progress && std::io::stderr().is_terminal() {
-        let b = ProgressBar::new(todo as u64);
-        b.set_style(
-            ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {pos}/{len} runs ({per_sec}, eta {eta})",
-            )
-            .expect("valid template")
-            .progress_chars("=> "),
-        );
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = progress_bar(opts.progress, todo);
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(j) = opts.jobs {
-        builder = builder.num_threads(j.max(1));
+        builder = builder.num_threads(j);
     }
     let pool = builder
         .build()
-        .map_err(|e| Error::Input(format!("cannot start worker threads: {e}")))?;
-    for &j in &pending {
+        .map_err(|e| Error::Internal(format!("cannot start worker threads: {e}")))?;
+    for (&j, kept) in pending.iter().zip(&kept) {
+        let missing: Vec<u64> = chunks[j][kept.len()..].to_vec();
         let outputs = pool.install(|| {
-            chunks[j]
+            missing
                 .par_iter()
                 .map(|&r| {
                     let o = prepared.run(seed, r);
@@ -300,211 +476,317 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
                 })
                 .collect::<Result<Vec<_>>>()
         })?;
-        for (name, table) in TABLES.iter().zip(tables(&prepared, seed, &outputs)) {
-            // Tables without rows (no FOS method, no series run in this chunk) are not written.
-            if table.n_rows() > 0 {
-                table.write_parquet(&chunk_file(&out, j, name))?;
-            }
+        for (which, name) in TABLES.iter().enumerate() {
+            let path = chunk_file(out, j, name);
+            let before = kept_prefix(&path, kept)?;
+            write_chunk_table(prepared, seed, &outputs, which, &path, manifest, before)?;
         }
-        write_string(&chunk_marker(&out, j), "")?;
+        write_string(&chunk_marker(out, j), "")?;
+        let p = chunk_partial(out, j);
+        if p.exists() {
+            std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+        }
     }
     bar.finish_and_clear();
-
-    let summary_md = if opts.shard.count == 1 {
-        Some(merge(std::slice::from_ref(&out), &out)?)
-    } else {
-        None
-    };
-    Ok(RunReport {
-        out,
-        computed: todo,
-        resumed: total - todo,
-        summary_md,
-    })
+    Ok((todo, total))
 }
 
-/// Rows of one shard's chunks, handed out run by run in run order.
+/// Write one result table of a chunk, slice by slice. Tables without rows (no FOS
+/// method, no series run in this chunk) are not written.
+fn write_chunk_table(
+    prepared: &Prepared,
+    seed: u64,
+    outputs: &[super::RunOutput],
+    which: usize,
+    path: &Path,
+    manifest: &Manifest,
+    before: Option<Table>,
+) -> Result<()> {
+    let meta = manifest.metadata();
+    let mut writer: Option<TableWriter> = None;
+    let kept = before.into_iter().map(Ok);
+    let mut emit = |t: Table| -> Result<()> {
+        if t.n_rows() == 0 {
+            return Ok(());
+        }
+        let w = match writer.as_mut() {
+            Some(w) => w,
+            None => writer.insert(TableWriter::create(path, t.schema(), &meta)?),
+        };
+        w.write(&t)
+    };
+    for t in kept {
+        emit(t?)?;
+    }
+    table_slices(prepared, seed, outputs, which, &mut emit)?;
+    match writer {
+        Some(w) => w.finish(),
+        None => Ok(()),
+    }
+}
+
+/// The rows of the kept runs in a chunk file (a prefix: rows are in run order), so an
+/// extension interrupted after rewriting some of the files does not count them twice.
+fn kept_prefix(path: &Path, kept: &[u64]) -> Result<Option<Table>> {
+    if kept.is_empty() || !path.exists() {
+        return Ok(None);
+    }
+    let mut t = Table::read_parquet(path)?;
+    let n = match t.column("run") {
+        Some(crate::io::Column::I64(r)) => r
+            .iter()
+            .position(|&x| !kept.contains(&(x as u64)))
+            .unwrap_or(r.len()),
+        _ => 0,
+    };
+    t.truncate(n);
+    Ok(Some(t))
+}
+
+/// A progress bar over `n` runs, drawn only when asked for and stderr is a terminal.
+fn progress_bar(wanted: bool, n: usize) -> ProgressBar {
+    if !(wanted && std::io::stderr().is_terminal()) {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(n as u64);
+    b.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} runs ({per_sec}, eta {eta})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    b
+}
+
+/// The chunk files of one table of one shard, read batch by batch: Arrow slices of the
+/// batches are handed on without copying, so no chunk is ever held as a whole table.
 struct RunStream {
     files: VecDeque<PathBuf>,
-    cur: Table,
+    batches: Option<Box<dyn Iterator<Item = Result<RecordBatch>>>>,
+    cur: Option<RecordBatch>,
     pos: usize,
 }
 
+/// The `run` column of a chunk batch.
+fn run_column(batch: &RecordBatch) -> Result<&Int64Array> {
+    batch
+        .column_by_name("run")
+        .and_then(|c| c.as_any().downcast_ref::<Int64Array>())
+        .ok_or_else(|| Error::Input("chunk table without an integer `run` column".into()))
+}
+
 impl RunStream {
-    fn take_run(&mut self, run: u64) -> Result<Table> {
+    /// The next batch with rows left, from this file or the next ones; false at the end.
+    fn advance(&mut self) -> Result<bool> {
         loop {
-            if self.pos < self.cur.n_rows() {
-                let runs = match self.cur.column("run") {
-                    Some(Column::I64(v)) => v,
-                    _ => {
-                        return Err(Error::Input(
-                            "chunk table without an integer `run` column".into(),
-                        ));
-                    }
-                };
-                if runs[self.pos] as u64 != run {
-                    // This run has no rows in this table (e.g. no series kept).
-                    return Ok(Table::new());
-                }
-                let end = (self.pos..runs.len())
-                    .find(|&i| runs[i] as u64 != run)
-                    .unwrap_or(runs.len());
-                let t = slice(&self.cur, self.pos, end);
-                self.pos = end;
-                return Ok(t);
+            if let Some(b) = &self.cur
+                && self.pos < b.num_rows()
+            {
+                return Ok(true);
+            }
+            if let Some(it) = self.batches.as_mut()
+                && let Some(b) = it.next()
+            {
+                self.cur = Some(b?);
+                self.pos = 0;
+                continue;
             }
             match self.files.pop_front() {
-                Some(f) => {
-                    self.cur = if f.exists() {
-                        Table::read_parquet(&f)?
-                    } else {
-                        Table::new()
-                    };
-                    self.pos = 0;
+                Some(f) if f.exists() => {
+                    self.batches = Some(Box::new(crate::io::table::read_parquet_batches(&f)?));
                 }
-                None => return Ok(Table::new()),
+                Some(_) => {}
+                None => return Ok(false),
             }
         }
     }
-}
 
-fn slice(t: &Table, a: usize, b: usize) -> Table {
-    let columns = t
-        .columns
-        .iter()
-        .map(|c| match c {
-            Column::F64(v) => Column::F64(v[a..b].to_vec()),
-            Column::I64(v) => Column::I64(v[a..b].to_vec()),
-            Column::U64(v) => Column::U64(v[a..b].to_vec()),
-            Column::Str(v) => Column::Str(v[a..b].to_vec()),
-            Column::Bool(v) => Column::Bool(v[a..b].to_vec()),
-        })
-        .collect();
-    Table {
-        names: t.names.clone(),
-        columns,
+    /// The rows of `run` (none when the stream's next row is another run's: e.g. no
+    /// series kept), as slices of the batches they lie in.
+    fn take_run(&mut self, run: u64) -> Result<Vec<RecordBatch>> {
+        let mut parts = Vec::new();
+        while self.advance()? {
+            let b = self.cur.as_ref().expect("advance leaves a batch");
+            let runs = run_column(b)?;
+            if runs.value(self.pos) as u64 != run {
+                break;
+            }
+            let end = (self.pos..runs.len())
+                .find(|&i| runs.value(i) as u64 != run)
+                .unwrap_or(runs.len());
+            parts.push(b.slice(self.pos, end - self.pos));
+            self.pos = end;
+            if end < runs.len() {
+                break;
+            }
+        }
+        Ok(parts)
     }
 }
 
-/// Write the buffered rows (opening the file on first use) and empty the buffer.
+/// Write the buffered rows as one batch (opening the file on first use), keep them as
+/// a table when asked, and empty the buffer.
 fn flush(
     writer: &mut Option<TableWriter>,
     path: &Path,
-    buf: &mut Table,
+    meta: &[(String, String)],
+    buf: &mut Vec<RecordBatch>,
     keep: Option<&mut Table>,
 ) -> Result<()> {
-    if buf.n_rows() == 0 {
+    let Some(first) = buf.first() else {
         return Ok(());
-    }
+    };
+    // The schema as the writer makes it (no file metadata), so the bytes are those of a
+    // table written in one piece.
+    let schema = Arc::new(Schema::new(first.schema().fields().clone()));
+    let joined = arrow_select::concat::concat_batches(&first.schema(), buf.iter())
+        .map_err(|e| Error::Internal(format!("joining chunk batches: {e}")))?;
+    let batch = RecordBatch::try_new(schema.clone(), joined.columns().to_vec())
+        .map_err(|e| Error::Internal(format!("joining chunk batches: {e}")))?;
     let w = match writer.as_mut() {
         Some(w) => w,
-        None => writer.insert(TableWriter::create(path, buf.schema())?),
+        None => writer.insert(TableWriter::create(path, schema, meta)?),
     };
-    w.write(buf)?;
+    w.write_batch(&batch)?;
     if let Some(all) = keep {
-        all.append(buf)?;
+        all.append(&Table::from_record_batch(&batch)?)?;
     }
-    *buf = Table::new();
+    buf.clear();
     Ok(())
 }
 
-/// Merge the chunks of one or more run folders (shards of one experiment)
-/// into the final tables and summary in `out`. Returns the summary as Markdown.
-///
-/// Rows are streamed run by run, so memory does not grow with the number of runs.
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<String> {
-    if dirs.is_empty() {
-        return Err(Error::Input(
-            "merge needs at least one results folder".into(),
-        ));
-    }
-    let manifests = dirs
-        .iter()
-        .map(|d| read_manifest(d))
-        .collect::<Result<Vec<_>>>()?;
-    let first = &manifests[0];
-    let mut by_shard: BTreeMap<usize, usize> = BTreeMap::new();
-    for (i, m) in manifests.iter().enumerate() {
-        let same = m.scenario == first.scenario
-            && m.fingerprint == first.fingerprint
-            && m.seed == first.seed
-            && m.runs == first.runs
-            && m.chunk_runs == first.chunk_runs
-            && m.shards == first.shards;
-        if !same {
-            return Err(Error::Input(format!(
-                "{} and {} are parts of different experiments",
-                dirs[0].display(),
-                dirs[i].display()
-            )));
+/// The shards of one experiment: their manifests and, per shard index, which folder holds it.
+struct Shards<'a> {
+    dirs: &'a [PathBuf],
+    manifests: Vec<Manifest>,
+    by_shard: BTreeMap<usize, usize>,
+}
+
+impl<'a> Shards<'a> {
+    /// Read the manifests and check they are the complete, finished shards of one experiment.
+    fn open(dirs: &'a [PathBuf]) -> Result<Shards<'a>> {
+        if dirs.is_empty() {
+            return Err(Error::Input(
+                "merge needs at least one results folder".into(),
+            ));
         }
-        if by_shard.insert(m.shard, i).is_some() {
-            return Err(Error::Input(format!(
-                "shard {}/{} is given twice ({})",
-                m.shard,
-                m.shards,
-                dirs[i].display()
-            )));
+        let manifests = dirs
+            .iter()
+            .map(|d| read_manifest(d))
+            .collect::<Result<Vec<_>>>()?;
+        let first = &manifests[0];
+        let mut by_shard: BTreeMap<usize, usize> = BTreeMap::new();
+        for (i, m) in manifests.iter().enumerate() {
+            let same = Manifest {
+                shard: first.shard,
+                ..m.clone()
+            } == *first;
+            if !same {
+                return Err(Error::Input(format!(
+                    "{} and {} are parts of different experiments",
+                    dirs[0].display(),
+                    dirs[i].display()
+                )));
+            }
+            if by_shard.insert(m.shard, i).is_some() {
+                return Err(Error::Input(format!(
+                    "shard {}/{} is given twice ({})",
+                    m.shard,
+                    m.shards,
+                    dirs[i].display()
+                )));
+            }
         }
-    }
-    let missing: Vec<String> = (0..first.shards)
-        .filter(|k| !by_shard.contains_key(k))
-        .map(|k| format!("{k}/{}", first.shards))
-        .collect();
-    if !missing.is_empty() {
-        return Err(Error::Input(format!(
-            "missing shards: {}",
-            missing.join(", ")
-        )));
-    }
-    for (m, d) in manifests.iter().zip(dirs) {
-        let n = m.chunks().len();
-        let undone = (0..n).filter(|&j| !chunk_marker(d, j).exists()).count();
-        if undone > 0 {
-            return Err(Error::Input(format!(
-                "{}: {undone} of {n} chunks are not finished; run the same command again to resume",
-                d.display()
-            )));
-        }
-    }
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let ref_out = out.join("reference.parquet");
-    let src = dirs[0].join("reference.parquet");
-    if src != ref_out {
-        Table::read_parquet(&src)?.write_parquet(&ref_out)?;
+        let shards = Shards {
+            dirs,
+            manifests,
+            by_shard,
+        };
+        shards.check_complete()?;
+        Ok(shards)
     }
 
-    let mut kept: BTreeMap<&str, Table> = BTreeMap::new();
-    for name in TABLES {
-        let mut streams: Vec<RunStream> = (0..first.shards)
+    fn first(&self) -> &Manifest {
+        &self.manifests[0]
+    }
+
+    /// Every shard present and every chunk finished.
+    fn check_complete(&self) -> Result<()> {
+        let shards = self.first().shards;
+        let missing: Vec<String> = (0..shards)
+            .filter(|k| !self.by_shard.contains_key(k))
+            .map(|k| format!("{k}/{shards}"))
+            .collect();
+        if !missing.is_empty() {
+            return Err(Error::Input(format!(
+                "missing shards: {}",
+                missing.join(", ")
+            )));
+        }
+        for (m, d) in self.manifests.iter().zip(self.dirs) {
+            let n = m.chunks().len();
+            let undone = (0..n).filter(|&j| !chunk_marker(d, j).exists()).count();
+            if undone > 0 {
+                return Err(Error::Input(format!(
+                    "{}: {undone} of {n} chunks are not finished; run the same command again to resume",
+                    d.display()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// One stream of chunk files of table `name` per shard, in shard order.
+    fn streams(&self, name: &str) -> Vec<RunStream> {
+        (0..self.first().shards)
             .map(|k| {
-                let i = by_shard[&k];
+                let i = self.by_shard[&k];
                 RunStream {
-                    files: (0..manifests[i].chunks().len())
-                        .map(|j| chunk_file(&dirs[i], j, name))
+                    files: (0..self.manifests[i].chunks().len())
+                        .map(|j| chunk_file(&self.dirs[i], j, name))
                         .collect(),
-                    cur: Table::new(),
+                    batches: None,
+                    cur: None,
                     pos: 0,
                 }
             })
-            .collect();
+            .collect()
+    }
+
+    /// Stream table `name` of every run, in run order, into `out/<name>.parquet`;
+    /// returns all rows when `keep` (the small tables the summary needs).
+    fn merge_table(&self, name: &str, out: &Path, keep: bool) -> Result<Table> {
+        let first = self.first();
+        let meta = first.metadata();
+        let mut streams = self.streams(name);
         let path = out.join(format!("{name}.parquet"));
         let mut writer: Option<TableWriter> = None;
-        let mut buf = Table::new();
-        // Small tables are also kept in memory for the summary.
-        let keep = matches!(name, "runs" | "outages");
-        let mut all = Table::new();
+        let (mut buf, mut all) = (Vec::new(), Table::new());
+        let mut buffered = 0;
         for r in 0..first.runs {
-            let t = streams[r % first.shards].take_run(r as u64)?;
-            if t.n_rows() == 0 {
-                continue;
-            }
-            buf.append(&t)?;
-            if buf.n_rows() >= 65_536 {
-                flush(&mut writer, &path, &mut buf, keep.then_some(&mut all))?;
+            let parts = streams[r % first.shards].take_run(r as u64)?;
+            buffered += parts.iter().map(RecordBatch::num_rows).sum::<usize>();
+            buf.extend(parts);
+            // Flushed at run ends once 64 Ki rows are buffered, as the files always were.
+            if buffered >= 65_536 {
+                buffered = 0;
+                flush(
+                    &mut writer,
+                    &path,
+                    &meta,
+                    &mut buf,
+                    keep.then_some(&mut all),
+                )?;
             }
         }
-        flush(&mut writer, &path, &mut buf, keep.then_some(&mut all))?;
+        flush(
+            &mut writer,
+            &path,
+            &meta,
+            &mut buf,
+            keep.then_some(&mut all),
+        )?;
         match writer {
             Some(w) => w.finish()?,
             // A table no run produced rows for is absent rather than schema-less.
@@ -513,16 +795,49 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<String> {
             }
             None => {}
         }
-        if keep {
-            kept.insert(name, all);
+        Ok(all)
+    }
+}
+
+/// Merge the chunks of one or more run folders (shards of one experiment)
+/// into the final tables and summary in `out`. Returns the summary as Markdown.
+///
+/// Rows are streamed run by run, so memory does not grow with the number of runs.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<String> {
+    merge_summary(dirs, out).map(|(_, md)| md)
+}
+
+/// [`merge`], also returning the summary table it wrote.
+fn merge_summary(dirs: &[PathBuf], out: &Path) -> Result<(Table, String)> {
+    let shards = Shards::open(dirs)?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let ref_out = out.join("reference.parquet");
+    let src = dirs[0].join("reference.parquet");
+    if src != ref_out {
+        let mut reference = Table::read_parquet(&src)?;
+        reference.metadata = shards.first().metadata();
+        reference.write_parquet(&ref_out)?;
+        let copy = dirs[0].join(SCENARIO_COPY);
+        if copy.exists() {
+            let text = std::fs::read_to_string(&copy).map_err(|e| Error::read(&copy, e))?;
+            write_string(&out.join(SCENARIO_COPY), &text)?;
         }
     }
-    let runs = kept.remove("runs").unwrap_or_default();
-    let outages = kept.remove("outages").unwrap_or_default();
-    let (table, md) = summary::summarise(&first.scenario, &runs, &outages)?;
+    let (mut runs, mut outages) = (Table::new(), Table::new());
+    for name in TABLES {
+        let all = shards.merge_table(name, out, matches!(name, "runs" | "outages"))?;
+        match name {
+            "runs" => runs = all,
+            "outages" => outages = all,
+            _ => {}
+        }
+    }
+    let first = shards.first();
+    let (mut table, md) = summary::summarise(&first.scenario, &runs, &outages)?;
+    table.metadata = first.metadata();
     table.write_parquet(&out.join("summary.parquet"))?;
     write_string(&out.join("summary.md"), &md)?;
-    Ok(md)
+    Ok((table, md))
 }
 
 #[cfg(test)]

@@ -4,7 +4,10 @@
 use std::fmt::Write as _;
 
 use super::metrics::{Distribution, win_rate};
-use super::registry::{self, Group, RunMetric, summary_columns};
+use super::registry::{
+    self, FINAL_HORIZ, Group, IMP_FINAL_HORIZ, IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HORIZ,
+    MEAN_HORIZ, OUTAGE_AVG_MEAN_HORIZ, RunMetric, summary_columns,
+};
 use crate::denoise::Compensate;
 use crate::error::{Error, Result};
 use crate::io::{Column, Table};
@@ -89,12 +92,12 @@ fn distribution_rows(
         };
         for o in 0..n_out {
             for metric in [
-                "max_horiz_err_m",
-                "mean_horiz_err_m",
-                "final_horiz_err_m",
-                "improvement_max_horiz_pct",
-                "improvement_mean_horiz_pct",
-                "improvement_final_horiz_pct",
+                MAX_HORIZ,
+                MEAN_HORIZ,
+                FINAL_HORIZ,
+                IMP_MAX_HORIZ,
+                IMP_MEAN_HORIZ,
+                IMP_FINAL_HORIZ,
             ] {
                 let v = values(outages, m, metric, Some(("outage", o)));
                 if let Some(d) = Distribution::of(&v) {
@@ -109,7 +112,7 @@ fn distribution_rows(
 
 /// The position table of summary.md (the paper's Table 3 layout).
 fn position_table(md: &mut String, scenario: &str, runs: &Table, methods: &[String]) {
-    let n_runs = values(runs, &methods[0], "max_horiz_err_m", None).len();
+    let n_runs = values(runs, &methods[0], MAX_HORIZ, None).len();
     let _ = writeln!(md, "# {scenario}: {n_runs} Monte Carlo runs\n");
     let _ = writeln!(
         md,
@@ -139,11 +142,11 @@ fn position_table(md: &mut String, scenario: &str, runs: &Table, methods: &[Stri
             md,
             "| {} | {} | {} | {} | {} | {} |",
             shown(runs, m),
-            cell("max_horiz_err_m"),
-            cell("mean_horiz_err_m"),
-            cell("final_horiz_err_m"),
-            imp("improvement_max_horiz_pct"),
-            imp("improvement_mean_horiz_pct"),
+            cell(MAX_HORIZ),
+            cell(MEAN_HORIZ),
+            cell(FINAL_HORIZ),
+            imp(IMP_MAX_HORIZ),
+            imp(IMP_MEAN_HORIZ),
         );
     }
 }
@@ -170,11 +173,7 @@ fn pair_table(md: &mut String, scenario: &str, runs: &Table, methods: &[String])
                     continue;
                 }
                 let mut cell = Vec::new();
-                for metric in [
-                    "max_horiz_err_m",
-                    "mean_horiz_err_m",
-                    "outage_avg_mean_horiz_err_m",
-                ] {
+                for metric in [MAX_HORIZ, MEAN_HORIZ, OUTAGE_AVG_MEAN_HORIZ] {
                     // Only runs where both methods have a finite value are compared.
                     let (va, vb): (Vec<f64>, Vec<f64>) = values(runs, a, metric, None)
                         .into_iter()
@@ -184,7 +183,7 @@ fn pair_table(md: &mut String, scenario: &str, runs: &Table, methods: &[String])
                     if !va.is_empty() {
                         let w = win_rate(&va, &vb);
                         pair.push(scenario, a, b, metric, va.len(), w);
-                        if metric != "outage_avg_mean_horiz_err_m" {
+                        if metric != OUTAGE_AVG_MEAN_HORIZ {
                             cell.push(format!("{:.0} %", w * 100.0));
                         }
                     }
@@ -226,12 +225,7 @@ fn outage_table(md: &mut String, outages: &Table, methods: &[String]) {
                         Distribution::of(&values(outages, m, metric, Some(("outage", i))))
                             .map_or(f64::NAN, |d| d.median)
                     };
-                    let _ = write!(
-                        md,
-                        " {} / {} |",
-                        fmt(med("max_horiz_err_m")),
-                        fmt(med("mean_horiz_err_m"))
-                    );
+                    let _ = write!(md, " {} / {} |", fmt(med(MAX_HORIZ)), fmt(med(MEAN_HORIZ)));
                 }
                 let _ = writeln!(md);
             }

@@ -12,6 +12,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::registry::{
+    IMP_MAX_HORIZ, IMP_MEAN_HORIZ, IMP_RMSE_GYRO_Z, MAX_ATT, MAX_HORIZ, MEAN_HORIZ,
+};
 use super::store::{RunOptions, run};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_string;
@@ -142,7 +145,7 @@ fn method_key_path(param: &str) -> Option<&'static str> {
 }
 
 fn read_toml(path: &Path) -> Result<toml::Table> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
     toml::from_str(&text).map_err(|e| Error::Config {
         file: path.to_path_buf(),
         message: describe_toml_error(&text, &e),
@@ -163,8 +166,14 @@ fn methods_of(scen: &toml::Table) -> Vec<toml::Table> {
         .unwrap_or_default()
 }
 
+/// Read and check a sweep file and every scenario it generates; writes nothing.
+pub fn check(path: &Path) -> Result<()> {
+    let cfg = load_config(path)?;
+    plan(&cfg, path, Path::new("sweep-check")).map(|_| ())
+}
+
 fn load_config(path: &Path) -> Result<SweepConfig> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
     let cfg: SweepConfig = toml::from_str(&text).map_err(|e| Error::Config {
         file: path.to_path_buf(),
         message: describe_toml_error(&text, &e),
@@ -309,6 +318,26 @@ fn set_method_param(t: &mut toml::Table, v: &Vary, x: &toml::Value, ctx: &str) -
     Ok(())
 }
 
+/// The base scenarios of the `scenario` axis, if the sweep has one (at most one).
+fn scenario_choices(cfg: &SweepConfig, dir: &Path, ctx: &str) -> Result<Vec<Base>> {
+    let mut choices = Vec::new();
+    for (i, v) in cfg.vary.iter().enumerate() {
+        if v.param == "scenario" {
+            if !choices.is_empty() {
+                return Err(Error::invalid(
+                    ctx,
+                    format!("vary[{i}].param"),
+                    "only one `scenario` axis is allowed",
+                ));
+            }
+            for (j, x) in v.values.iter().enumerate() {
+                choices.push(base_of(x, dir, ctx, &format!("vary[{i}].values[{j}]"))?);
+            }
+        }
+    }
+    Ok(choices)
+}
+
 /// Build and validate every combination's scenario (nothing is written yet).
 fn plan(cfg: &SweepConfig, path: &Path, out: &Path) -> Result<Vec<Combo>> {
     let ctx = path.display().to_string();
@@ -318,21 +347,7 @@ fn plan(cfg: &SweepConfig, path: &Path, out: &Path) -> Result<Vec<Combo>> {
         path: dir.join(&cfg.scenario),
         table: read_toml(&dir.join(&cfg.scenario))?,
     };
-    let mut choices = Vec::new();
-    for (i, v) in cfg.vary.iter().enumerate() {
-        if v.param == "scenario" {
-            if !choices.is_empty() {
-                return Err(Error::invalid(
-                    &ctx,
-                    format!("vary[{i}].param"),
-                    "only one `scenario` axis is allowed",
-                ));
-            }
-            for (j, x) in v.values.iter().enumerate() {
-                choices.push(base_of(x, dir, &ctx, &format!("vary[{i}].values[{j}]"))?);
-            }
-        }
-    }
+    let choices = scenario_choices(cfg, dir, &ctx)?;
     let mut all = vec![default.clone()];
     all.extend(choices.iter().cloned());
     check_labels(cfg, &all, &ctx)?;
@@ -429,8 +444,9 @@ pub fn sweep(path: &Path, out: &Path, jobs: Option<usize>) -> Result<SweepReport
             fresh: true,
             ..Default::default()
         };
-        run(&c.scenario_path, &opts)?;
-        let summary = Table::read_parquet(&c.dir.join("summary.parquet"))?;
+        let summary = run(&c.scenario_path, &opts)?
+            .summary
+            .expect("an unsharded run merges its summary");
         for (vl, (ml, params)) in &c.variant_of {
             let r = sweep_row(&summary, ci, &c.setting, vl, ml, params, &c.baseline);
             let _ = writeln!(md, "{}", r.markdown());
@@ -486,18 +502,18 @@ fn sweep_row(
         method: ml.to_string(),
         variant: vl.to_string(),
         params: params.to_string(),
-        med_max: get("max_horiz_err_m", "median", ""),
-        med_max_lo: get("max_horiz_err_m", "median_ci95_low", ""),
-        med_max_hi: get("max_horiz_err_m", "median_ci95_high", ""),
-        med_mean: get("mean_horiz_err_m", "median", ""),
-        med_mean_lo: get("mean_horiz_err_m", "median_ci95_low", ""),
-        med_mean_hi: get("mean_horiz_err_m", "median_ci95_high", ""),
-        imp_max: get("improvement_max_horiz_pct", "median", ""),
-        imp_mean: get("improvement_mean_horiz_pct", "median", ""),
+        med_max: get(MAX_HORIZ, "median", ""),
+        med_max_lo: get(MAX_HORIZ, "median_ci95_low", ""),
+        med_max_hi: get(MAX_HORIZ, "median_ci95_high", ""),
+        med_mean: get(MEAN_HORIZ, "median", ""),
+        med_mean_lo: get(MEAN_HORIZ, "median_ci95_low", ""),
+        med_mean_hi: get(MEAN_HORIZ, "median_ci95_high", ""),
+        imp_max: get(IMP_MAX_HORIZ, "median", ""),
+        imp_mean: get(IMP_MEAN_HORIZ, "median", ""),
         win_max: get("win_rate_max_horiz_err_m", "win_rate", baseline),
         win_mean: get("win_rate_mean_horiz_err_m", "win_rate", baseline),
-        med_max_att: get("max_att_err_rad", "median", ""),
-        imp_rmse_gyro_z: get("improvement_rmse_gyro_z_pct", "median", ""),
+        med_max_att: get(MAX_ATT, "median", ""),
+        imp_rmse_gyro_z: get(IMP_RMSE_GYRO_Z, "median", ""),
     }
 }
 

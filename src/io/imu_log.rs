@@ -118,10 +118,15 @@ pub struct DenoiseConfig {
 impl DenoiseConfig {
     /// Read and validate a configuration file.
     pub fn load(path: &Path) -> Result<DenoiseConfig> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut c: DenoiseConfig = toml::from_str(&text).map_err(|e| Error::Config {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and validate configuration text; `path` is used in messages only.
+    pub fn parse(text: &str, path: &Path) -> Result<DenoiseConfig> {
+        let mut c: DenoiseConfig = toml::from_str(text).map_err(|e| Error::Config {
             file: path.to_path_buf(),
-            message: describe_toml_error(&text, &e),
+            message: describe_toml_error(text, &e),
         })?;
         c.source = path.to_path_buf();
         let ctx = path.display().to_string();
@@ -191,44 +196,73 @@ impl DenoiseConfig {
 /// Read and validate a log into an SI [`ImuSeries`]; also returns the table as read.
 pub fn read_log(cfg: &DenoiseConfig, path: &Path) -> Result<(ImuSeries, Table)> {
     let table = Table::read_any(path)?;
-    let data_err = |message: String| Error::Data {
-        file: path.to_path_buf(),
-        message,
-    };
-    let t_scale = match cfg.input.time_unit {
-        TimeUnit::S => 1.0,
-        TimeUnit::Ms => 1e-3,
-        TimeUnit::Us => 1e-6,
-        TimeUnit::Ns => 1e-9,
-    };
+    let t_scale = time_scale(cfg.input.time_unit);
     let t: Vec<f64> = table
         .f64_column(&cfg.input.time_column, path)?
         .into_iter()
         .map(|x| x * t_scale)
         .collect();
+    let dt = sample_step(cfg, path, &t, t_scale)?;
+    let mut imu = ImuSeries {
+        fs_hz: 1.0 / dt,
+        t_s: t,
+        axes: Default::default(),
+    };
+    for axis in Axis::ALL {
+        *imu.axis_mut(axis) = read_axis(cfg, path, &table, axis)?;
+    }
+    Ok((imu, table))
+}
+
+/// A data error in the log, so every refusal names the file it came from.
+fn log_err(path: &Path, message: String) -> Error {
+    Error::Data {
+        file: path.to_path_buf(),
+        message,
+    }
+}
+
+/// Seconds per unit of the time column, as the series is kept in SI.
+fn time_scale(unit: TimeUnit) -> f64 {
+    match unit {
+        TimeUnit::S => 1.0,
+        TimeUnit::Ms => 1e-3,
+        TimeUnit::Us => 1e-6,
+        TimeUnit::Ns => 1e-9,
+    }
+}
+
+/// The median step of `t` (s); refuses times the de-noisers cannot treat as one uniform series.
+fn sample_step(cfg: &DenoiseConfig, path: &Path, t: &[f64], t_scale: f64) -> Result<f64> {
     if t.len() < 4 {
-        return Err(data_err(format!(
-            "{} rows: at least 4 samples are needed",
-            t.len()
-        )));
+        return Err(log_err(
+            path,
+            format!("{} rows: at least 4 samples are needed", t.len()),
+        ));
     }
     // Row numbers are 1-based data rows, as a spreadsheet shows them below the header.
     if let Some(i) = t.iter().position(|x| !x.is_finite()) {
-        return Err(data_err(format!(
-            "column `{}` row {}: not a finite number",
-            cfg.input.time_column,
-            i + 1
-        )));
+        return Err(log_err(
+            path,
+            format!(
+                "column `{}` row {}: not a finite number",
+                cfg.input.time_column,
+                i + 1
+            ),
+        ));
     }
     let mut steps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
     if let Some(i) = steps.iter().position(|&d| d <= 0.0) {
-        return Err(data_err(format!(
-            "column `{}` row {}: time does not increase ({} after {})",
-            cfg.input.time_column,
-            i + 2,
-            t[i + 1] / t_scale,
-            t[i] / t_scale
-        )));
+        return Err(log_err(
+            path,
+            format!(
+                "column `{}` row {}: time does not increase ({} after {})",
+                cfg.input.time_column,
+                i + 2,
+                t[i + 1] / t_scale,
+                t[i] / t_scale
+            ),
+        ));
     }
     let mut sorted = steps.clone();
     sorted.sort_by(f64::total_cmp);
@@ -237,33 +271,36 @@ pub fn read_log(cfg: &DenoiseConfig, path: &Path) -> Result<(ImuSeries, Table)> 
         .iter_mut()
         .position(|d| ((*d - dt) / dt).abs() > cfg.input.rate_tolerance)
     {
-        return Err(data_err(format!(
-            "column `{}` row {}: irregular sample rate (step {} s against the median {} s); \
-             resample the log or raise input.rate_tolerance",
-            cfg.input.time_column,
-            i + 2,
-            steps[i],
-            dt
-        )));
+        return Err(log_err(
+            path,
+            format!(
+                "column `{}` row {}: irregular sample rate (step {} s against the median {} s); \
+                 resample the log or raise input.rate_tolerance",
+                cfg.input.time_column,
+                i + 2,
+                steps[i],
+                dt
+            ),
+        ));
     }
-    let mut imu = ImuSeries {
-        fs_hz: 1.0 / dt,
-        t_s: t,
-        axes: Default::default(),
-    };
-    for axis in Axis::ALL {
-        let name = cfg.column_name(axis);
-        let v = table.f64_column(&name, path)?;
-        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(data_err(format!(
+    Ok(dt)
+}
+
+/// One axis column in SI units, refusing gaps the de-noisers cannot fill.
+fn read_axis(cfg: &DenoiseConfig, path: &Path, table: &Table, axis: Axis) -> Result<Vec<f64>> {
+    let name = cfg.column_name(axis);
+    let v = table.f64_column(&name, path)?;
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(log_err(
+            path,
+            format!(
                 "column `{name}` row {}: NaN, empty or infinite value",
                 i + 1
-            )));
-        }
-        let s = cfg.scale(axis);
-        *imu.axis_mut(axis) = v.into_iter().map(|x| x * s).collect();
+            ),
+        ));
     }
-    Ok((imu, table))
+    let s = cfg.scale(axis);
+    Ok(v.into_iter().map(|x| x * s).collect())
 }
 
 /// De-noise a log file with method `method` and write it to `output` (same columns and units).
@@ -277,6 +314,8 @@ pub fn denoise_log(
         .method(method)?
         .build(&cfg.source.display().to_string())?;
     let (imu, mut table) = read_log(cfg, input)?;
+    // Every segment checked against this log before anything is computed or written.
+    m.check_segments(&input.display().to_string(), imu.len(), imu.fs_hz)?;
     let (out, _) = m.apply(&imu, None)?;
     for axis in Axis::ALL {
         let name = cfg.column_name(axis);

@@ -5,6 +5,7 @@ pub mod imu_log;
 pub mod reference;
 pub mod rtklib;
 pub mod table;
+pub mod units;
 
 pub use atomic::write_atomic;
 pub use table::{Column, Table, TableWriter};

@@ -166,50 +166,11 @@ pub fn parse_raw_imu(bytes: &[u8], file: &Path, max_step_ms: f64) -> Result<RawI
                 out.dropped_partial_last = true;
                 continue;
             }
-            return Err(data_err(
-                file,
-                format!(
-                    "line {line_no}: {} fields, expected {} ({})",
-                    fields.len(),
-                    IMU_FIELDS.len(),
-                    IMU_FIELDS.join(",")
-                ),
-            ));
+            return Err(field_count_error(file, line_no, fields.len()));
         }
-        let mut v = [0.0; 7];
-        for (j, f) in fields.iter().enumerate() {
-            v[j] = match f.parse::<f64>() {
-                Ok(x) if x.is_finite() => x,
-                _ => {
-                    return Err(data_err(
-                        file,
-                        format!(
-                            "line {line_no}, field `{}`: `{f}` is not a finite number",
-                            IMU_FIELDS[j]
-                        ),
-                    ));
-                }
-            };
-        }
+        let v = parse_imu_row(&fields, file, line_no)?;
         if let Some(&prev) = out.counter_ms.last() {
-            let step = v[6] - prev;
-            if step <= 0.0 {
-                return Err(data_err(
-                    file,
-                    format!(
-                        "line {line_no}, field `counter_ms`: time stalls ({} ms after {prev} ms)",
-                        v[6]
-                    ),
-                ));
-            }
-            if step > max_step_ms {
-                return Err(data_err(
-                    file,
-                    format!(
-                        "line {line_no}, field `counter_ms`: time jumps by {step} ms (tolerance {max_step_ms} ms)"
-                    ),
-                ));
-            }
+            check_counter_step(prev, v[6], max_step_ms, file, line_no)?;
         }
         out.acc_g.push([v[0], v[1], v[2]]);
         out.gyro_dps.push([v[3], v[4], v[5]]);
@@ -222,6 +183,66 @@ pub fn parse_raw_imu(bytes: &[u8], file: &Path, max_step_ms: f64) -> Result<RawI
         ));
     }
     Ok(out)
+}
+
+/// The error for a row whose field count does not match the CSV layout, naming the layout.
+fn field_count_error(file: &Path, line_no: usize, n_fields: usize) -> Error {
+    data_err(
+        file,
+        format!(
+            "line {line_no}: {n_fields} fields, expected {} ({})",
+            IMU_FIELDS.len(),
+            IMU_FIELDS.join(",")
+        ),
+    )
+}
+
+/// Parses one complete row, so a bad value is reported with its line and field name.
+fn parse_imu_row(fields: &[&str], file: &Path, line_no: usize) -> Result<[f64; 7]> {
+    let mut v = [0.0; 7];
+    for (j, f) in fields.iter().enumerate() {
+        v[j] = match f.parse::<f64>() {
+            Ok(x) if x.is_finite() => x,
+            _ => {
+                return Err(data_err(
+                    file,
+                    format!(
+                        "line {line_no}, field `{}`: `{f}` is not a finite number",
+                        IMU_FIELDS[j]
+                    ),
+                ));
+            }
+        };
+    }
+    Ok(v)
+}
+
+/// Refuses a counter that stalls or jumps, as either would misplace every later sample in time.
+fn check_counter_step(
+    prev: f64,
+    counter: f64,
+    max_step_ms: f64,
+    file: &Path,
+    line_no: usize,
+) -> Result<()> {
+    let step = counter - prev;
+    if step <= 0.0 {
+        return Err(data_err(
+            file,
+            format!(
+                "line {line_no}, field `counter_ms`: time stalls ({counter} ms after {prev} ms)"
+            ),
+        ));
+    }
+    if step > max_step_ms {
+        return Err(data_err(
+            file,
+            format!(
+                "line {line_no}, field `counter_ms`: time jumps by {step} ms (tolerance {max_step_ms} ms)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Sample times of a raw log on the tag file's clock (docs/realdata.md §1).
@@ -376,91 +397,19 @@ pub fn parse_pos(bytes: &[u8], file: &Path) -> Result<PosFile> {
             continue;
         }
         let f: Vec<&str> = line.split_whitespace().collect();
-        if f.len() < POS_FIELDS.len() {
-            return Err(data_err(
-                file,
-                format!(
-                    "line {line_no}: {} fields, expected at least {} ({})",
-                    f.len(),
-                    POS_FIELDS.len(),
-                    POS_FIELDS.join(" ")
-                ),
-            ));
-        }
-        let t_s = parse_gpst(f[0], f[1]).ok_or_else(|| {
-            data_err(
-                file,
-                format!(
-                    "line {line_no}, field `time`: `{} {}` is not a GPST date and time (YYYY/MM/DD hh:mm:ss.sss)",
-                    f[0], f[1]
-                ),
-            )
-        })?;
-        let mut v = [0.0; 15];
-        for (j, slot) in v.iter_mut().enumerate().skip(2) {
-            *slot = pos_number(f[j], line_no, POS_FIELDS[j], file)?;
-        }
-        if !(-90.0..=90.0).contains(&v[2]) || !(-180.0..=360.0).contains(&v[3]) {
-            return Err(data_err(
-                file,
-                format!("line {line_no}, field `latitude`/`longitude`: out of range"),
-            ));
-        }
-        let q = v[5];
-        if !(q.fract() == 0.0 && (1.0..=6.0).contains(&q)) {
-            return Err(data_err(
-                file,
-                format!("line {line_no}, field `Q`: {q} is not a solution quality 1–6"),
-            ));
-        }
-        for (j, s) in v[7..10].iter().enumerate() {
-            if s.is_nan() || *s <= 0.0 {
-                return Err(data_err(
-                    file,
-                    format!(
-                        "line {line_no}, field `{}`: σ {s} must be positive",
-                        POS_FIELDS[7 + j]
-                    ),
-                ));
-            }
-        }
-        let (vel, sdv) = if f.len() >= POS_FIELDS.len() + VEL_FIELDS.len() {
-            let mut w = [0.0; 6];
-            for (j, slot) in w.iter_mut().enumerate() {
-                *slot = pos_number(f[15 + j], line_no, VEL_FIELDS[j], file)?;
-            }
-            if w[3..].iter().any(|s| s.is_nan() || *s <= 0.0) {
-                return Err(data_err(
-                    file,
-                    format!("line {line_no}, field `sdvn`/`sdve`/`sdvu`: σ must be positive"),
-                ));
-            }
-            (Some([w[0], w[1], w[2]]), Some([w[3], w[4], w[5]]))
-        } else {
-            (None, None)
-        };
+        let epoch = pos_epoch(&f, line_no, file)?;
         if let Some(prev) = epochs.last()
-            && t_s <= prev.t_s
+            && epoch.t_s <= prev.t_s
         {
             return Err(data_err(
                 file,
                 format!(
                     "line {line_no}, field `time`: does not increase ({:+.3} s from the previous epoch)",
-                    t_s - prev.t_s
+                    epoch.t_s - prev.t_s
                 ),
             ));
         }
-        epochs.push(PosEpoch {
-            t_s,
-            lat_deg: v[2],
-            lon_deg: v[3],
-            h_m: v[4],
-            q: q as u8,
-            ns: v[6].max(0.0) as u32,
-            sd_neu_m: [v[7], v[8], v[9]],
-            vel_neu_mps: vel,
-            sd_vel_neu_mps: sdv,
-        });
+        epochs.push(epoch);
     }
     if epochs.is_empty() {
         return Err(data_err(file, "field `epochs`: no solution epochs".into()));
@@ -471,9 +420,100 @@ pub fn parse_pos(bytes: &[u8], file: &Path) -> Result<PosFile> {
     })
 }
 
+/// One solution line split into fields `f`: time, position, quality, σ and velocity if present.
+fn pos_epoch(f: &[&str], line_no: usize, file: &Path) -> Result<PosEpoch> {
+    if f.len() < POS_FIELDS.len() {
+        return Err(data_err(
+            file,
+            format!(
+                "line {line_no}: {} fields, expected at least {} ({})",
+                f.len(),
+                POS_FIELDS.len(),
+                POS_FIELDS.join(" ")
+            ),
+        ));
+    }
+    let t_s = parse_gpst(f[0], f[1]).ok_or_else(|| {
+        data_err(
+            file,
+            format!(
+                "line {line_no}, field `time`: `{} {}` is not a GPST date and time (YYYY/MM/DD hh:mm:ss.sss)",
+                f[0], f[1]
+            ),
+        )
+    })?;
+    let v = pos_numbers(f, line_no, file)?;
+    let (vel, sdv) = pos_velocity(f, line_no, file)?;
+    Ok(PosEpoch {
+        t_s,
+        lat_deg: v[2],
+        lon_deg: v[3],
+        h_m: v[4],
+        q: v[5] as u8,
+        ns: v[6].max(0.0) as u32,
+        sd_neu_m: [v[7], v[8], v[9]],
+        vel_neu_mps: vel,
+        sd_vel_neu_mps: sdv,
+    })
+}
+
+/// Fields 2..15 of a solution line as numbers (slots 0 and 1 are left 0), checked:
+/// position in range, quality 1–6, positive σ.
+fn pos_numbers(f: &[&str], line_no: usize, file: &Path) -> Result<[f64; 15]> {
+    let mut v = [0.0; 15];
+    for (j, slot) in v.iter_mut().enumerate().skip(2) {
+        *slot = pos_number(f[j], line_no, POS_FIELDS[j], file)?;
+    }
+    if !(-90.0..=90.0).contains(&v[2]) || !(-180.0..=360.0).contains(&v[3]) {
+        return Err(data_err(
+            file,
+            format!("line {line_no}, field `latitude`/`longitude`: out of range"),
+        ));
+    }
+    let q = v[5];
+    if !(q.fract() == 0.0 && (1.0..=6.0).contains(&q)) {
+        return Err(data_err(
+            file,
+            format!("line {line_no}, field `Q`: {q} is not a solution quality 1–6"),
+        ));
+    }
+    for (j, s) in v[7..10].iter().enumerate() {
+        if s.is_nan() || *s <= 0.0 {
+            return Err(data_err(
+                file,
+                format!(
+                    "line {line_no}, field `{}`: σ {s} must be positive",
+                    POS_FIELDS[7 + j]
+                ),
+            ));
+        }
+    }
+    Ok(v)
+}
+
+/// The velocity columns and their σ when the line has them.
+type PosVelocity = (Option<[f64; 3]>, Option<[f64; 3]>);
+
+fn pos_velocity(f: &[&str], line_no: usize, file: &Path) -> Result<PosVelocity> {
+    if f.len() < POS_FIELDS.len() + VEL_FIELDS.len() {
+        return Ok((None, None));
+    }
+    let mut w = [0.0; 6];
+    for (j, slot) in w.iter_mut().enumerate() {
+        *slot = pos_number(f[15 + j], line_no, VEL_FIELDS[j], file)?;
+    }
+    if w[3..].iter().any(|s| s.is_nan() || *s <= 0.0) {
+        return Err(data_err(
+            file,
+            format!("line {line_no}, field `sdvn`/`sdve`/`sdvu`: σ must be positive"),
+        ));
+    }
+    Ok((Some([w[0], w[1], w[2]]), Some([w[3], w[4], w[5]])))
+}
+
 /// Read a file's bytes, naming it on failure.
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, e))
+    std::fs::read(path).map_err(|e| Error::read(path, e))
 }
 
 #[cfg(test)]

@@ -17,6 +17,7 @@ use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::Compression;
+use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
 use super::atomic::temp_path;
@@ -31,7 +32,7 @@ pub enum Column {
     I64(Vec<i64>),
     /// 64-bit unsigned integers (seeds).
     U64(Vec<u64>),
-    /// Text.
+    /// Text; an empty cell means "absent" and is stored as NULL in Parquet.
     Str(Vec<String>),
     /// Booleans.
     Bool(Vec<bool>),
@@ -69,7 +70,9 @@ impl Column {
             Column::F64(v) => Arc::new(Float64Array::from(v.clone())),
             Column::I64(v) => Arc::new(Int64Array::from(v.clone())),
             Column::U64(v) => Arc::new(UInt64Array::from(v.clone())),
-            Column::Str(v) => Arc::new(StringArray::from_iter_values(v.iter())),
+            Column::Str(v) => Arc::new(StringArray::from_iter(
+                v.iter().map(|s| (!s.is_empty()).then_some(s.as_str())),
+            )),
             Column::Bool(v) => Arc::new(BooleanArray::from(v.clone())),
         }
     }
@@ -121,9 +124,10 @@ impl Column {
         true
     }
 
-    fn cell(&self, row: usize) -> String {
+    /// One cell as CSV text: floats in shortest round-trip form, NULL as empty.
+    pub fn cell(&self, row: usize) -> String {
         match self {
-            Column::F64(v) => v[row].map_or(String::new(), |x| format!("{x}")),
+            Column::F64(v) => v[row].map_or(String::new(), shortest),
             Column::I64(v) => v[row].to_string(),
             Column::U64(v) => v[row].to_string(),
             Column::Str(v) => v[row].clone(),
@@ -139,6 +143,9 @@ pub struct Table {
     pub names: Vec<String>,
     /// Column data, in the order of `names`.
     pub columns: Vec<Column>,
+    /// Key-value metadata written into Parquet files (scenario, fingerprint); the insbench
+    /// version and the unit of every column ([`super::units`]) are added on writing.
+    pub metadata: Vec<(String, String)>,
 }
 
 impl Table {
@@ -163,6 +170,19 @@ impl Table {
     /// Append a non-null float column.
     pub fn push_f64(&mut self, name: impl Into<String>, v: Vec<f64>) -> &mut Self {
         self.push(name, Column::F64(v.into_iter().map(Some).collect()))
+    }
+
+    /// Keep the first `n` rows.
+    pub fn truncate(&mut self, n: usize) {
+        for c in &mut self.columns {
+            match c {
+                Column::F64(v) => v.truncate(n),
+                Column::I64(v) => v.truncate(n),
+                Column::U64(v) => v.truncate(n),
+                Column::Str(v) => v.truncate(n),
+                Column::Bool(v) => v.truncate(n),
+            }
+        }
     }
 
     /// A column by name.
@@ -236,7 +256,10 @@ impl Table {
             self.names
                 .iter()
                 .zip(&self.columns)
-                .map(|(n, c)| Field::new(n, c.data_type(), matches!(c, Column::F64(_))))
+                .map(|(n, c)| {
+                    let nullable = matches!(c, Column::F64(_) | Column::Str(_));
+                    Field::new(n, c.data_type(), nullable)
+                })
                 .collect::<Vec<_>>(),
         ))
     }
@@ -268,7 +291,7 @@ impl Table {
 
     /// Write as Parquet (atomically).
     pub fn write_parquet(&self, path: &Path) -> Result<()> {
-        let mut w = TableWriter::create(path, self.schema())?;
+        let mut w = TableWriter::create(path, self.schema(), &self.metadata)?;
         w.write(self)?;
         w.finish()
     }
@@ -374,27 +397,74 @@ impl Table {
     }
 }
 
+/// The shortest text that reads back as exactly `x`: the fewest significant digits that
+/// round-trip (Rust's float formatting), positional for ordinary magnitudes and in
+/// scientific notation below 1e-5 or from 1e16 on, where positional form is long
+/// (`1.8e-20`, not twenty zeros).
+pub fn shortest(x: f64) -> String {
+    let a = x.abs();
+    if a != 0.0 && a.is_finite() && !(1e-5..1e16).contains(&a) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// A file that does not decode is bad input (exit 2), unlike a failure to write one.
+fn unreadable(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::Data {
+        file: path.to_path_buf(),
+        message: format!("not a readable Parquet file: {e}"),
+    }
+}
+
+/// The reader of a Parquet file, its footer read.
+fn reader_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>> {
+    let file = File::open(path).map_err(|e| Error::read(path, e))?;
+    ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| unreadable(path, e))
+}
+
+/// The key-value metadata of a Parquet file (insbench writes the scenario, fingerprint,
+/// seed, run count and column units there).
+pub fn parquet_key_values(path: &Path) -> Result<Vec<(String, String)>> {
+    let builder = reader_builder(path)?;
+    let kv = builder.metadata().file_metadata().key_value_metadata();
+    Ok(kv
+        .into_iter()
+        .flatten()
+        .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+        .collect())
+}
+
 /// Iterate the record batches of a Parquet file.
 pub fn read_parquet_batches(
     path: &Path,
 ) -> Result<impl Iterator<Item = Result<RecordBatch>> + use<>> {
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let perr = |e: parquet::errors::ParquetError| Error::Parquet {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    };
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(perr)?
+    let reader = reader_builder(path)?
         .with_batch_size(65_536)
         .build()
-        .map_err(perr)?;
+        .map_err(|e| unreadable(path, e))?;
     let p = path.to_path_buf();
-    Ok(reader.map(move |b| {
-        b.map_err(|e| Error::Parquet {
-            path: p.clone(),
-            message: e.to_string(),
-        })
-    }))
+    Ok(reader.map(move |b| b.map_err(|e| unreadable(&p, e))))
+}
+
+/// The key-value metadata of a written file, in a fixed order (files stay byte-identical).
+fn file_metadata(schema: &Schema, extra: &[(String, String)]) -> Vec<KeyValue> {
+    let mut kv = vec![KeyValue::new(
+        "insbench_version".to_string(),
+        env!("CARGO_PKG_VERSION").to_string(),
+    )];
+    kv.extend(
+        extra
+            .iter()
+            .map(|(k, v)| KeyValue::new(k.clone(), v.clone())),
+    );
+    for f in schema.fields() {
+        if let Some(u) = super::units::unit_of(f.name()) {
+            kv.push(KeyValue::new(format!("unit.{}", f.name()), u.to_string()));
+        }
+    }
+    kv
 }
 
 /// Streams tables into one Parquet file; the file appears only on [`TableWriter::finish`].
@@ -405,8 +475,9 @@ pub struct TableWriter {
 }
 
 impl TableWriter {
-    /// Start writing `path` with the given schema.
-    pub fn create(path: &Path, schema: SchemaRef) -> Result<Self> {
+    /// Start writing `path` with the given schema; `metadata` goes into the file's
+    /// key-value metadata after `insbench_version` and before the `unit.<column>` entries.
+    pub fn create(path: &Path, schema: SchemaRef, metadata: &[(String, String)]) -> Result<Self> {
         if let Some(dir) = path.parent()
             && !dir.as_os_str().is_empty()
         {
@@ -419,6 +490,7 @@ impl TableWriter {
         let props = WriterProperties::builder()
             .set_compression(Compression::SNAPPY)
             .set_max_row_group_row_count(Some(65_536))
+            .set_key_value_metadata(Some(file_metadata(&schema, metadata)))
             .build();
         let writer =
             ArrowWriter::try_new(BufWriter::new(file), schema, Some(props)).map_err(|e| {
@@ -483,6 +555,29 @@ impl Drop for TableWriter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn csv_numbers_round_trip_in_short_form(bits in any::<u64>()) {
+            let x = f64::from_bits(bits);
+            prop_assume!(x.is_finite());
+            let s = shortest(x);
+            prop_assert_eq!(s.parse::<f64>().unwrap().to_bits(), x.to_bits());
+            // Never more than 17 significant digits plus sign, point and exponent.
+            prop_assert!(s.len() <= 24, "{}", s);
+        }
+    }
+
+    #[test]
+    fn csv_numbers_use_the_plain_form_where_it_is_short() {
+        assert_eq!(shortest(90.0), "90");
+        assert_eq!(shortest(0.1), "0.1");
+        assert_eq!(shortest(-0.00003757733430752609), "-0.00003757733430752609");
+        assert_eq!(shortest(1.8352432914725426e-20), "1.8352432914725426e-20");
+        assert_eq!(shortest(1e300), "1e300");
+        assert_eq!(shortest(0.0), "0");
+    }
 
     fn sample() -> Table {
         let mut t = Table::new();
@@ -536,7 +631,7 @@ mod tests {
         let p = dir.path().join("t.parquet");
         {
             let t = sample();
-            let mut w = TableWriter::create(&p, t.schema()).unwrap();
+            let mut w = TableWriter::create(&p, t.schema(), &[]).unwrap();
             w.write(&t).unwrap();
         }
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);

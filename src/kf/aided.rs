@@ -1,14 +1,15 @@
 //! The closed-loop aided run: mechanization of bias-compensated IMU samples,
 //! covariance propagation, GPS updates outside the outage windows, feedback.
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 use rand_distr::{Distribution, StandardNormal};
 
-use super::filter::{ATT, BA, BG, ErrorStateEkf, ImuNoise, Interval, Mat15, POS, Update, VEL};
+use super::filter::{ErrorStateEkf, ImuNoise, Mat15, POS, Update, VEL};
 use super::gps::{self, GpsConfig, GpsFix};
+use super::mech::{self, StepAccum, steps_per_propagation};
 use crate::earth::Earth;
 use crate::imu::ImuSeries;
-use crate::nav::{self, NavState, so3};
+use crate::nav::{NavState, so3};
 use crate::sensors::ErrorModel;
 
 /// What the aided run reports at each epoch k = 0..=imu.len().
@@ -45,62 +46,53 @@ pub fn in_outage(k: usize, outages: &[(usize, usize)]) -> bool {
     outages.iter().any(|&(k0, k1)| k > k0 && k <= k1)
 }
 
-/// Sums over the IMU steps since the last covariance propagation.
-struct Accum {
-    start: NavState,
-    dt: f64,
-    c: Matrix3<f64>,
-    f: Vector3<f64>,
-    steps: usize,
+/// The inputs of one aided run.
+#[derive(Debug, Clone, Copy)]
+pub struct AidedRun<'a> {
+    /// Earth model.
+    pub earth: &'a Earth,
+    /// Receiver and filter settings.
+    pub cfg: &'a GpsConfig,
+    /// The IMU error model the filter's noise figures come from.
+    pub model: &'a ErrorModel,
+    /// The true initial state.
+    pub init_true: &'a NavState,
+    /// The IMU series to mechanize.
+    pub imu: &'a ImuSeries,
+    /// GPS fixes; `k` are epoch indices of `imu`.
+    pub fixes: &'a [GpsFix],
+    /// Outage windows (k0, k1] of epochs, see [`in_outage`].
+    pub outages: &'a [(usize, usize)],
+    /// Scenario seed.
+    pub seed: u64,
+    /// Monte Carlo run index.
+    pub run: u64,
 }
 
-impl Accum {
-    fn new(s: &NavState) -> Self {
-        Accum {
-            start: *s,
-            dt: 0.0,
-            c: Matrix3::zeros(),
-            f: Vector3::zeros(),
-            steps: 0,
-        }
-    }
-    fn interval(&self) -> Interval {
-        Interval {
-            dt: self.dt,
-            c_mean: self.c / self.dt,
-            f_mean: self.f / self.dt,
-            state: self.start,
-        }
-    }
-}
-
-/// Run the closed-loop filter over `imu` from the true initial state `init_true`.
+/// Run the closed-loop filter over `inp.imu` from the true initial state `inp.init_true`.
 ///
 /// The start is `init_true` plus an error drawn from the initial covariance
 /// (GPS-domain stream [`gps::stream::INITIAL`] of (seed, run), so every method
 /// of a run starts with the same error) unless `perturb_initial` is false.
 /// `fixes[j].k` are epoch indices of this series; fixes with [`in_outage`] are
 /// withheld. `f` sees every epoch.
-#[allow(clippy::too_many_arguments)]
-pub fn run(
-    earth: &Earth,
-    cfg: &GpsConfig,
-    model: &ErrorModel,
-    init_true: &NavState,
-    imu: &ImuSeries,
-    fixes: &[GpsFix],
-    outages: &[(usize, usize)],
-    seed: u64,
-    run: u64,
-    mut f: impl FnMut(&AidedEpoch),
-) -> AidedSummary {
-    let fc = &cfg.filter;
-    let noise = ImuNoise::from_model(model);
-    let mut ekf = ErrorStateEkf::new(fc, noise, *earth);
-    let mut state = *init_true;
+pub fn run(inp: &AidedRun, mut f: impl FnMut(&AidedEpoch)) -> AidedSummary {
+    let mut l = AidedLoop::new(inp);
+    for k in 0..=inp.imu.len() {
+        l.epoch(k, &mut f);
+    }
+    l.finish()
+}
+
+/// The start: the true state plus an error drawn from the initial covariance
+/// (or the true state itself if `perturb_initial` is false).
+fn initial_state(inp: &AidedRun) -> NavState {
+    let fc = &inp.cfg.filter;
+    let earth = inp.earth;
+    let mut state = *inp.init_true;
     if fc.perturb_initial {
         let sig = fc.nav_sigmas();
-        let mut r = gps::rng(seed, run, gps::stream::INITIAL);
+        let mut r = gps::rng(inp.seed, inp.run, gps::stream::INITIAL);
         let mut z = [0.0; 9];
         for (zi, s) in z.iter_mut().zip(sig) {
             let n: f64 = StandardNormal.sample(&mut r);
@@ -119,135 +111,179 @@ pub fn run(
         state.vel_enu += Vector3::new(z[3], z[4], z[5]);
         state.c_bl = so3::exp(&Vector3::new(z[6], z[7], z[8])) * state.c_bl;
     }
-    let mut bias = [0.0f64; 6];
-    let fs = imu.fs_hz;
-    let dt = imu.dt();
-    let m_prop = match fc.propagation_hz {
-        Some(hz) => ((fs / hz).round() as usize).max(1),
-        None => 1,
-    };
-    let pos_var = cfg.position_sigma_m().map(|s| s * s);
-    let vel_var = cfg.velocity_sigma_mps.powi(2);
-    let mut summary = AidedSummary::default();
-    let mut nis_sum = 0.0;
-    let mut next_fix = 0usize;
-    let n = imu.len();
+    state
+}
 
-    let mut acc = Accum::new(&state);
-    for k in 0..=n {
+/// The state of an aided run between epochs.
+struct AidedLoop<'a> {
+    inp: &'a AidedRun<'a>,
+    noise: ImuNoise,
+    ekf: ErrorStateEkf,
+    state: NavState,
+    bias: [f64; 6],
+    acc: StepAccum,
+    dt: f64,
+    m_prop: usize,
+    pos_var: [f64; 3],
+    vel_var: f64,
+    summary: AidedSummary,
+    nis_sum: f64,
+    next_fix: usize,
+}
+
+impl<'a> AidedLoop<'a> {
+    fn new(inp: &'a AidedRun<'a>) -> Self {
+        let cfg = inp.cfg;
+        let noise = ImuNoise::from_model(inp.model);
+        let ekf = ErrorStateEkf::new(&cfg.filter, noise, *inp.earth);
+        let state = initial_state(inp);
+        let m_prop = match cfg.filter.propagation_hz {
+            Some(hz) => steps_per_propagation(inp.imu.fs_hz, hz),
+            None => 1,
+        };
+        AidedLoop {
+            inp,
+            noise,
+            ekf,
+            state,
+            bias: [0.0; 6],
+            acc: StepAccum::new(&state),
+            dt: inp.imu.dt(),
+            m_prop,
+            pos_var: cfg.position_sigma_m().map(|s| s * s),
+            vel_var: cfg.velocity_sigma_mps.powi(2),
+            summary: AidedSummary::default(),
+            nis_sum: 0.0,
+            next_fix: 0,
+        }
+    }
+
+    /// Epoch `k`: the IMU step into it, a propagation if one is due, the GPS
+    /// update if a usable fix falls on it, then `f`.
+    fn epoch(&mut self, k: usize, f: &mut impl FnMut(&AidedEpoch)) {
+        let inp = self.inp;
+        let n = inp.imu.len();
         if k > 0 {
-            let i = k - 1;
-            let g = imu.gyro(i);
-            let a = imu.acc(i);
-            let gc = [g[0] - bias[0], g[1] - bias[1], g[2] - bias[2]];
-            let ac = [a[0] - bias[3], a[1] - bias[4], a[2] - bias[5]];
-            let s1 = nav::step(earth, &state, gc, ac, dt);
-            let cm = (state.c_bl + s1.c_bl) * 0.5;
-            acc.c += cm * dt;
-            acc.f += cm * Vector3::from(ac) * dt;
-            acc.dt += dt;
-            acc.steps += 1;
-            state = s1;
+            let (earth, imu) = (inp.earth, inp.imu);
+            mech::step(
+                earth,
+                &mut self.state,
+                imu,
+                k - 1,
+                &self.bias,
+                self.dt,
+                &mut self.acc,
+            );
         }
-        while next_fix < fixes.len() && fixes[next_fix].k < k {
-            next_fix += 1;
+        let usable = self.usable_fix(k);
+        let steps = self.acc.steps();
+        if steps > 0 && (steps >= self.m_prop || usable.is_some() || k == n) {
+            self.propagate();
         }
-        let fix = (next_fix < fixes.len() && fixes[next_fix].k == k).then(|| fixes[next_fix]);
-        let usable = fix.filter(|_| !in_outage(k, outages));
-        if fix.is_some() && usable.is_none() {
-            summary.withheld += 1;
-        }
-        if acc.steps > 0 && (acc.steps >= m_prop || usable.is_some() || k == n) {
-            let iv = acc.interval();
-            ekf.propagate(&iv);
-            // The nominal bias follows the mean of its GM model, as δb does in F.
-            for (i, b) in bias.iter_mut().enumerate() {
-                let tau = noise.bias_tau_s[i];
-                if tau.is_finite() {
-                    *b *= (-iv.dt / tau).exp();
-                }
-            }
-            acc = Accum::new(&state);
-        }
-        let mut update = None;
-        if let Some(fx) = usable {
-            let u = if cfg.velocity_updates {
-                let dp = gps::diff_enu(
-                    earth,
-                    (state.lat_rad, state.lon_rad, state.h_m),
-                    (fx.lat_rad, fx.lon_rad, fx.h_m),
-                );
-                let dv = state.vel_enu - fx.vel_enu;
-                let z = SVector::<f64, 6>::from_column_slice(&[dp.x, dp.y, dp.z, dv.x, dv.y, dv.z]);
-                let mut h = SMatrix::<f64, 6, 15>::zeros();
-                let mut r = SMatrix::<f64, 6, 6>::zeros();
-                for i in 0..3 {
-                    h[(i, POS + i)] = 1.0;
-                    h[(3 + i, VEL + i)] = 1.0;
-                    r[(i, i)] = pos_var[i];
-                    r[(3 + i, 3 + i)] = vel_var;
-                }
-                ekf.update(&z, &h, &r)
-            } else {
-                let z = gps::diff_enu(
-                    earth,
-                    (state.lat_rad, state.lon_rad, state.h_m),
-                    (fx.lat_rad, fx.lon_rad, fx.h_m),
-                );
-                let mut h = SMatrix::<f64, 3, 15>::zeros();
-                let mut r = SMatrix::<f64, 3, 3>::zeros();
-                for i in 0..3 {
-                    h[(i, POS + i)] = 1.0;
-                    r[(i, i)] = pos_var[i];
-                }
-                ekf.update(&z, &h, &r)
-            };
-            match u {
-                Some(u) => {
-                    feedback(earth, &mut state, &mut bias, &u);
-                    summary.updates += 1;
-                    nis_sum += u.nis;
-                    update = Some(u);
-                }
-                None => summary.rejected += 1,
-            }
-            // The feedback moved the state the next interval starts from.
-            acc = Accum::new(&state);
-        }
+        let update = usable.and_then(|fx| self.gps_update(&fx));
         f(&AidedEpoch {
             k,
-            state: &state,
-            bias: &bias,
-            p: &ekf.p,
+            state: &self.state,
+            bias: &self.bias,
+            p: &self.ekf.p,
             update,
         });
     }
-    if summary.updates > 0 {
-        summary.mean_nis = nis_sum / summary.updates as f64;
-    }
-    summary
-}
 
-/// Closed-loop feedback: subtract the estimated errors from the navigation
-/// state and the biases (errors are estimate − truth), after which δx = 0.
-fn feedback(earth: &Earth, s: &mut NavState, bias: &mut [f64; 6], u: &Update) {
-    let dx = &u.dx;
-    let (lat, lon, h) = gps::offset_enu(
-        earth,
-        s.lat_rad,
-        s.lon_rad,
-        s.h_m,
-        &-Vector3::new(dx[POS], dx[POS + 1], dx[POS + 2]),
-    );
-    s.lat_rad = lat;
-    s.lon_rad = lon;
-    s.h_m = h;
-    s.vel_enu -= Vector3::new(dx[VEL], dx[VEL + 1], dx[VEL + 2]);
-    // C_true = (I + [ε×])⁻¹ C_est ≈ Exp(−ε) C_est.
-    s.c_bl = so3::exp(&-Vector3::new(dx[ATT], dx[ATT + 1], dx[ATT + 2])) * s.c_bl;
-    for i in 0..3 {
-        bias[i] -= dx[BG + i];
-        bias[3 + i] -= dx[BA + i];
+    /// The fix at epoch `k` if there is one outside the outages (counting a withheld one).
+    fn usable_fix(&mut self, k: usize) -> Option<GpsFix> {
+        let fixes = self.inp.fixes;
+        while self.next_fix < fixes.len() && fixes[self.next_fix].k < k {
+            self.next_fix += 1;
+        }
+        let next = self.next_fix;
+        let fix = (next < fixes.len() && fixes[next].k == k).then(|| fixes[next]);
+        let usable = fix.filter(|_| !in_outage(k, self.inp.outages));
+        if fix.is_some() && usable.is_none() {
+            self.summary.withheld += 1;
+        }
+        usable
+    }
+
+    /// Propagate the covariance over the summed steps and start new sums.
+    fn propagate(&mut self) {
+        let iv = self.acc.interval();
+        self.ekf.propagate(&iv);
+        // The nominal bias follows the mean of its GM model, as δb does in F.
+        for (i, b) in self.bias.iter_mut().enumerate() {
+            let tau = self.noise.bias_tau_s[i];
+            if tau.is_finite() {
+                *b *= (-iv.dt / tau).exp();
+            }
+        }
+        self.acc = StepAccum::new(&self.state);
+    }
+
+    /// Update with `fx` and feed the estimate back; `None` if S was not positive definite.
+    fn gps_update(&mut self, fx: &GpsFix) -> Option<Update> {
+        let u = if self.inp.cfg.velocity_updates {
+            self.position_velocity_update(fx)
+        } else {
+            self.position_update(fx)
+        };
+        let update = match u {
+            Some(u) => {
+                mech::feedback(self.inp.earth, &mut self.state, &mut self.bias, &u);
+                self.summary.updates += 1;
+                self.nis_sum += u.nis;
+                Some(u)
+            }
+            None => {
+                self.summary.rejected += 1;
+                None
+            }
+        };
+        // The feedback moved the state the next interval starts from.
+        self.acc = StepAccum::new(&self.state);
+        update
+    }
+
+    /// Position error of the state against `fx`, ENU m.
+    fn position_innovation(&self, fx: &GpsFix) -> Vector3<f64> {
+        let s = &self.state;
+        gps::diff_enu(
+            self.inp.earth,
+            (s.lat_rad, s.lon_rad, s.h_m),
+            (fx.lat_rad, fx.lon_rad, fx.h_m),
+        )
+    }
+
+    fn position_velocity_update(&mut self, fx: &GpsFix) -> Option<Update> {
+        let dp = self.position_innovation(fx);
+        let dv = self.state.vel_enu - fx.vel_enu;
+        let z = SVector::<f64, 6>::from_column_slice(&[dp.x, dp.y, dp.z, dv.x, dv.y, dv.z]);
+        let mut h = SMatrix::<f64, 6, 15>::zeros();
+        let mut r = SMatrix::<f64, 6, 6>::zeros();
+        for i in 0..3 {
+            h[(i, POS + i)] = 1.0;
+            h[(3 + i, VEL + i)] = 1.0;
+            r[(i, i)] = self.pos_var[i];
+            r[(3 + i, 3 + i)] = self.vel_var;
+        }
+        self.ekf.update(&z, &h, &r)
+    }
+
+    fn position_update(&mut self, fx: &GpsFix) -> Option<Update> {
+        let z = self.position_innovation(fx);
+        let mut h = SMatrix::<f64, 3, 15>::zeros();
+        let mut r = SMatrix::<f64, 3, 3>::zeros();
+        for i in 0..3 {
+            h[(i, POS + i)] = 1.0;
+            r[(i, i)] = self.pos_var[i];
+        }
+        self.ekf.update(&z, &h, &r)
+    }
+
+    fn finish(mut self) -> AidedSummary {
+        if self.summary.updates > 0 {
+            self.summary.mean_nis = self.nis_sum / self.summary.updates as f64;
+        }
+        self.summary
     }
 }
 

@@ -18,26 +18,8 @@
 pub mod aided;
 pub mod filter;
 pub mod gps;
+pub(crate) mod mech;
 
-pub use aided::{AidedEpoch, AidedSummary, in_outage, nav_error, run};
+pub use aided::{AidedEpoch, AidedRun, AidedSummary, in_outage, nav_error, run};
 pub use filter::{ErrorStateEkf, FilterConfig, N_STATES, Update};
 pub use gps::{GpsConfig, GpsFix, simulate};
-
-use crate::error::{Error, Result};
-use crate::scenario::Scenario;
-
-/// Scenario-level checks of the `[gps]` table and the `evaluation.outage_mode` it serves.
-pub fn validate(s: &Scenario) -> Result<()> {
-    let ctx = s.context();
-    if let Some(g) = &s.gps {
-        g.validate(&ctx)?;
-    }
-    if s.evaluation.outage_mode == crate::engine::OutageMode::Kf && s.gps.is_none() {
-        return Err(Error::invalid(
-            &ctx,
-            "evaluation.outage_mode",
-            "\"kf\" needs a [gps] table (the receiver and filter settings)",
-        ));
-    }
-    Ok(())
-}

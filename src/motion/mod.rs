@@ -226,9 +226,20 @@ impl MotionConfig {
 }
 
 impl Manoeuvre {
+    /// Every field of manoeuvre `i` of channel `c`, against the scenario's length and rate.
     fn validate(&self, ctx: &str, c: Channel, i: usize, duration_s: f64, fs: f64) -> Result<()> {
         let path = |f: &str| format!("motion.{}[{i}].{f}", c.name());
-        let bad = |f: &str, msg: String| Err(Error::invalid(ctx, path(f), msg));
+        let bad = |(f, msg): (&str, String)| Error::invalid(ctx, path(f), msg);
+        self.check_finite().map_err(bad)?;
+        self.check_amplitude(ctx, c, i)?;
+        self.check_timing(duration_s).map_err(bad)?;
+        self.check_frequency(fs).map_err(bad)?;
+        self.check_window().map_err(bad)
+    }
+
+    /// Every number given is finite.
+    fn check_finite(&self) -> std::result::Result<(), (&'static str, String)> {
+        let bad = |f: &'static str, msg: String| Err((f, msg));
         let named = [
             ("start_s", Some(self.start_s)),
             ("duration_s", Some(self.duration_s)),
@@ -245,6 +256,18 @@ impl Manoeuvre {
                 return bad(f, format!("must be a finite number, got {v}"));
             }
         }
+        Ok(())
+    }
+
+    /// The amplitude is given, in the unit of its channel.
+    fn check_amplitude(&self, ctx: &str, c: Channel, i: usize) -> Result<()> {
+        let bad = |f: &str, msg: String| {
+            Err(Error::invalid(
+                ctx,
+                format!("motion.{}[{i}].{f}", c.name()),
+                msg,
+            ))
+        };
         let (right, wrong) = match c {
             Channel::ForwardAccel => (self.amplitude_mps2, self.amplitude_deg_s),
             _ => (self.amplitude_deg_s, self.amplitude_mps2),
@@ -268,6 +291,12 @@ impl Manoeuvre {
                 format!("missing `{right_name}`"),
             ));
         }
+        Ok(())
+    }
+
+    /// Starts at or after 0 s, lasts a positive time and ends within the run.
+    fn check_timing(&self, duration_s: f64) -> std::result::Result<(), (&'static str, String)> {
+        let bad = |f: &'static str, msg: String| Err((f, msg));
         if self.start_s < 0.0 {
             return bad(
                 "start_s",
@@ -290,6 +319,12 @@ impl Manoeuvre {
                 ),
             );
         }
+        Ok(())
+    }
+
+    /// A frequency from 0 Hz up to the Nyquist frequency.
+    fn check_frequency(&self, fs: f64) -> std::result::Result<(), (&'static str, String)> {
+        let bad = |f: &'static str, msg: String| Err((f, msg));
         if self.frequency_hz < 0.0 {
             return bad(
                 "frequency_hz",
@@ -306,6 +341,12 @@ impl Manoeuvre {
                 ),
             );
         }
+        Ok(())
+    }
+
+    /// `tukey_alpha` only with a Tukey window, and within [0, 1].
+    fn check_window(&self) -> std::result::Result<(), (&'static str, String)> {
+        let bad = |f: &'static str, msg: String| Err((f, msg));
         match (self.window, self.tukey_alpha) {
             (Window::Tukey, Some(a)) if !(0.0..=1.0).contains(&a) => {
                 return bad("tukey_alpha", format!("must lie in [0, 1], got {a}"));
@@ -494,45 +535,92 @@ pub struct Reference {
     pub imu: ImuSeries,
 }
 
+/// What the reference trajectory needs of a scenario (and nothing else, so motion
+/// does not depend on the scenario module): `Scenario::flight` builds it.
+#[derive(Debug, Clone)]
+pub struct Flight<'a> {
+    /// Names the scenario file in error messages.
+    pub context: String,
+    /// Initial state.
+    pub initial: &'a InitialConfig,
+    /// Manoeuvres (or the random generator drawing them).
+    pub motion: &'a MotionConfig,
+    /// IMU sample rate, Hz.
+    pub sample_rate_hz: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+    /// Number of IMU samples.
+    pub n_samples: usize,
+    /// Earth model.
+    pub earth: crate::earth::Earth,
+    /// Master seed (the random generator's default seed).
+    pub seed: u64,
+}
+
 /// Build the reference trajectory and IMU of a scenario.
 ///
 /// Epochs t_k = k/fs, k = 0..=N. Speed, azimuth, pitch and roll integrate the
 /// channels; v^l = speed·[sin A cos p, cos A cos p, sin p] (no side slip);
 /// positions follow by [`nav::position_step`]; the IMU by [`nav::inverse`].
-pub fn reference(scenario: &crate::scenario::Scenario) -> Result<Reference> {
-    reference_of(scenario, &motion_for(scenario, 0))
+pub fn reference(flight: &Flight<'_>) -> Result<Reference> {
+    reference_of(flight, &motion_for(flight, 0))
 }
 
 /// The manoeuvres of run `run`: the scenario's own, or those drawn by its
 /// `[motion.random]` table for that run.
-pub fn motion_for(
-    scenario: &crate::scenario::Scenario,
-    run: u64,
-) -> std::borrow::Cow<'_, MotionConfig> {
-    match &scenario.motion.random {
-        None => std::borrow::Cow::Borrowed(&scenario.motion),
+pub fn motion_for<'a>(flight: &Flight<'a>, run: u64) -> std::borrow::Cow<'a, MotionConfig> {
+    match &flight.motion.random {
+        None => std::borrow::Cow::Borrowed(flight.motion),
         Some(r) => std::borrow::Cow::Owned(r.generate(
-            r.seed_or(scenario.seed),
+            r.seed_or(flight.seed),
             run,
-            scenario.duration_s,
-            scenario.initial.speed_mps,
+            flight.duration_s,
+            flight.initial.speed_mps,
         )),
     }
 }
 
+/// The integrated forward speed, which must not go negative (rounding when braking
+/// exactly to a stop is not a reversal).
+fn forward_speed(v: f64, t: f64, ctx: &str) -> Result<f64> {
+    if v.is_nan() || v >= 0.0 {
+        Ok(v)
+    } else if v > -1e-9 {
+        Ok(0.0)
+    } else {
+        Err(Error::invalid(
+            ctx,
+            "motion.forward_accel",
+            format!("speed goes negative ({v:.6} m/s) at t = {t:.4} s: the vehicle cannot reverse"),
+        ))
+    }
+}
+
+/// Pitch must stay inside ±90° (the Euler attitude is singular there).
+fn check_pitch(p: f64, t: f64, ctx: &str) -> Result<()> {
+    if p.abs() >= std::f64::consts::FRAC_PI_2 {
+        return Err(Error::invalid(
+            ctx,
+            "motion.pitch_rate",
+            format!(
+                "pitch reaches {:.3} deg at t = {t:.4} s; it must stay within ±90 deg",
+                p.to_degrees()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Build the reference trajectory and IMU of a scenario flown with `motion`
 /// (validated here like hand-written manoeuvres).
-pub fn reference_of(
-    scenario: &crate::scenario::Scenario,
-    motion: &MotionConfig,
-) -> Result<Reference> {
-    let ctx = scenario.context();
-    let ini = &scenario.initial;
+pub fn reference_of(flight: &Flight<'_>, motion: &MotionConfig) -> Result<Reference> {
+    let ctx = flight.context.clone();
+    let ini = flight.initial;
     ini.validate(&ctx)?;
-    let fs = scenario.sample_rate_hz;
-    motion.validate(&ctx, scenario.duration_s, fs)?;
-    let earth = scenario.earth();
-    let n = scenario.n_samples();
+    let fs = flight.sample_rate_hz;
+    motion.validate(&ctx, flight.duration_s, fs)?;
+    let earth = flight.earth;
+    let n = flight.n_samples;
     let dt = 1.0 / fs;
     let sig = Channel::ALL.map(|c| ChannelSignal::new(motion, c));
     let mut speed = Sum::new(ini.speed_mps);
@@ -550,34 +638,9 @@ pub fn reference_of(
             pitch.add(sig[2].integral(a, b));
             roll.add(sig[3].integral(a, b));
         }
-        let mut v = speed.get();
-        if v < 0.0 {
-            // Rounding when braking exactly to a stop is not a reversal.
-            if v > -1e-9 {
-                v = 0.0;
-            } else {
-                return Err(Error::invalid(
-                    &ctx,
-                    "motion.forward_accel",
-                    format!(
-                        "speed goes negative ({v:.6} m/s) at t = {:.4} s: the vehicle cannot reverse",
-                        t_s[k]
-                    ),
-                ));
-            }
-        }
+        let v = forward_speed(speed.get(), t_s[k], &ctx)?;
         let (a, p, r) = (az.get(), pitch.get(), roll.get());
-        if p.abs() >= std::f64::consts::FRAC_PI_2 {
-            return Err(Error::invalid(
-                &ctx,
-                "motion.pitch_rate",
-                format!(
-                    "pitch reaches {:.3} deg at t = {:.4} s; it must stay within ±90 deg",
-                    p.to_degrees(),
-                    t_s[k]
-                ),
-            ));
-        }
+        check_pitch(p, t_s[k], &ctx)?;
         let vel = Vector3::new(a.sin() * p.cos(), a.cos() * p.cos(), p.sin()) * v;
         let (lat, lon, h) = match states.last() {
             None => (
@@ -689,7 +752,7 @@ mod tests {
              frequency_hz = 0.0\nphase_deg = 90.0\n",
         )
         .unwrap();
-        let e = reference(&s).unwrap_err().to_string();
+        let e = s.reference().unwrap_err().to_string();
         assert!(
             e.contains("motion.forward_accel") && e.contains("t = 10."),
             "{e}"
@@ -726,7 +789,7 @@ mod tests {
              frequency_hz = 0.5\nphase_deg = -40.0\nwindow = \"rect\"\n",
         )
         .unwrap();
-        let r = reference(&s).unwrap();
+        let r = s.reference().unwrap();
         let (a, w, ph, t0, len) = (20f64.to_radians(), TAU * 0.37, 30f64.to_radians(), 2.0, 9.0);
         let big = TAU / len;
         let (ra, rw, rph) = (2f64.to_radians(), TAU * 0.5, -40f64.to_radians());

@@ -75,8 +75,14 @@ fn uniform(r: &mut ChaCha8Rng, [lo, hi]: [f64; 2]) -> f64 {
 impl RandomMotion {
     /// Reject impossible ranges, naming the field as `motion.random.<field>`.
     pub fn validate(&self, ctx: &str, duration_s: f64, fs: f64, speed0: f64) -> Result<()> {
-        let bad =
-            |f: &str, msg: String| Err(Error::invalid(ctx, format!("motion.random.{f}"), msg));
+        let bad = |(f, msg): (&str, String)| Error::invalid(ctx, format!("motion.random.{f}"), msg);
+        self.check_ranges(duration_s).map_err(bad)?;
+        self.check_fit(fs, speed0).map_err(bad)
+    }
+
+    /// Every range ordered and non-negative, every share and margin in its interval.
+    fn check_ranges(&self, duration_s: f64) -> std::result::Result<(), (&'static str, String)> {
+        let bad = |f: &'static str, msg: String| Err((f, msg));
         let ranges = [
             ("accel_amplitude_mps2", self.accel_amplitude_mps2),
             ("yaw_rate_amplitude_deg_s", self.yaw_rate_amplitude_deg_s),
@@ -111,6 +117,14 @@ impl RandomMotion {
                 ),
             );
         }
+        Ok(())
+    }
+
+    /// Carriers below Nyquist and with two whole cycles per window, the initial speed
+    /// inside its range, a positive lateral limit.
+    fn check_fit(&self, fs: f64, speed0: f64) -> std::result::Result<(), (&'static str, String)> {
+        let bad = |f: &'static str, msg: String| Err((f, msg));
+        let window = self.segment_s - 2.0 * self.margin_s;
         let [flo, fhi] = self.carrier_hz;
         if flo <= 0.0 || fhi > 0.5 * fs {
             return bad(
@@ -251,25 +265,25 @@ fn manoeuvre_table(m: &Manoeuvre) -> toml::Value {
     toml::Value::Table(t)
 }
 
-/// The scenario `text` (parsed as `scenario`) with its `[motion.random]` table
+/// The scenario `text` (whose flight is `flight`) with its `[motion.random]` table
 /// replaced by the manoeuvres it draws for run `run`: an ordinary scenario file
 /// that flies that one trajectory in every run.
-pub fn materialize(text: &str, scenario: &crate::scenario::Scenario, run: u64) -> Result<String> {
-    let Some(r) = &scenario.motion.random else {
+pub fn materialize(text: &str, flight: &super::Flight<'_>, run: u64) -> Result<String> {
+    let Some(r) = &flight.motion.random else {
         return Err(Error::invalid(
-            scenario.context(),
+            &flight.context,
             "motion.random",
             "the scenario draws no random trajectory",
         ));
     };
     let motion = r.generate(
-        r.seed_or(scenario.seed),
+        r.seed_or(flight.seed),
         run,
-        scenario.duration_s,
-        scenario.initial.speed_mps,
+        flight.duration_s,
+        flight.initial.speed_mps,
     );
     let mut table: toml::Table = toml::from_str(text).map_err(|e| Error::Config {
-        file: scenario.source.clone(),
+        file: flight.context.clone().into(),
         message: e.to_string(),
     })?;
     let mut m = toml::Table::new();
@@ -285,8 +299,8 @@ pub fn materialize(text: &str, scenario: &crate::scenario::Scenario, run: u64) -
     let body = toml::to_string(&table).map_err(|e| Error::Input(format!("trajectory: {e}")))?;
     Ok(format!(
         "# Drawn by `insbench trajectory` from {} (run {run}, seed {}, dc_share {}).\n{body}",
-        scenario.source.display(),
-        r.seed_or(scenario.seed),
+        flight.context,
+        r.seed_or(flight.seed),
         r.dc_share
     ))
 }

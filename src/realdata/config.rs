@@ -233,7 +233,7 @@ pub struct EvalConfig {
 impl EvalConfig {
     /// Read and validate a config file.
     pub fn load(path: &Path) -> Result<EvalConfig> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
         Self::parse(&text, path)
     }
 
@@ -270,126 +270,118 @@ impl EvalConfig {
 
     fn validate(&self) -> Result<()> {
         let ctx = self.context();
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
-        let checks: [(&str, f64, bool); 16] = [
-            ("imu.max_step_s", self.imu.max_step_s, true),
-            ("imu.tag_span_tolerance", self.imu.tag_span_tolerance, true),
+        self.validate_numbers(&ctx)?;
+        self.validate_qualities(&ctx)?;
+        self.validate_mounting(&ctx)?;
+        self.validate_outages(&ctx)?;
+        self.validate_methods(&ctx)
+    }
+
+    /// The scalar settings as (field, value, strictly positive), in the order they are checked.
+    fn number_fields(&self) -> [(&'static str, f64, bool); 16] {
+        let (i, f, m, a) = (&self.imu, &self.filter, &self.filter.imu, &self.alignment);
+        [
+            ("imu.max_step_s", i.max_step_s, true),
+            ("imu.tag_span_tolerance", i.tag_span_tolerance, true),
             (
                 "filter.init_position_sigma_m",
-                self.filter.init_position_sigma_m,
+                f.init_position_sigma_m,
                 true,
             ),
             (
                 "filter.init_velocity_sigma_mps",
-                self.filter.init_velocity_sigma_mps,
+                f.init_velocity_sigma_mps,
                 true,
             ),
-            (
-                "filter.init_tilt_sigma_deg",
-                self.filter.init_tilt_sigma_deg,
-                true,
-            ),
+            ("filter.init_tilt_sigma_deg", f.init_tilt_sigma_deg, true),
             (
                 "filter.init_heading_sigma_deg",
-                self.filter.init_heading_sigma_deg,
+                f.init_heading_sigma_deg,
                 true,
             ),
-            ("filter.propagation_hz", self.filter.propagation_hz, true),
+            ("filter.propagation_hz", f.propagation_hz, true),
             (
                 "filter.imu.gyro_white_dps_rthz",
-                self.filter.imu.gyro_white_dps_rthz,
+                m.gyro_white_dps_rthz,
                 true,
             ),
-            (
-                "filter.imu.acc_white_ug_rthz",
-                self.filter.imu.acc_white_ug_rthz,
-                true,
-            ),
+            ("filter.imu.acc_white_ug_rthz", m.acc_white_ug_rthz, true),
             (
                 "filter.imu.gyro_bias_rw_dps_rts",
-                self.filter.imu.gyro_bias_rw_dps_rts,
+                m.gyro_bias_rw_dps_rts,
                 false,
             ),
-            (
-                "filter.imu.acc_bias_rw_ug_rts",
-                self.filter.imu.acc_bias_rw_ug_rts,
-                false,
-            ),
+            ("filter.imu.acc_bias_rw_ug_rts", m.acc_bias_rw_ug_rts, false),
             (
                 "filter.imu.gyro_bias_sigma_dps",
-                self.filter.imu.gyro_bias_sigma_dps,
+                m.gyro_bias_sigma_dps,
                 false,
             ),
-            (
-                "filter.imu.acc_bias_sigma_mg",
-                self.filter.imu.acc_bias_sigma_mg,
-                false,
-            ),
-            ("alignment.static_s", self.alignment.static_s, true),
-            (
-                "alignment.min_speed_mps",
-                self.alignment.min_speed_mps,
-                true,
-            ),
+            ("filter.imu.acc_bias_sigma_mg", m.acc_bias_sigma_mg, false),
+            ("alignment.static_s", a.static_s, true),
+            ("alignment.min_speed_mps", a.min_speed_mps, true),
             ("outages.min_gap_s", self.outages.min_gap_s, false),
-        ];
-        for (field, v, strictly) in checks {
+        ]
+    }
+
+    /// Sizes, σ and rates: finite and positive (or non-negative where zero means none).
+    fn validate_numbers(&self, ctx: &str) -> Result<()> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        for (field, v, strictly) in self.number_fields() {
             let ok = if strictly { pos(v) } else { nonneg(v) };
             if !ok {
                 let what = if strictly { "> 0" } else { "≥ 0" };
                 return Err(Error::invalid(
-                    &ctx,
+                    ctx,
                     field,
                     format!("must be a finite number {what}"),
                 ));
             }
         }
+        let g = &self.gnss;
         for (f, v) in [
-            (
-                "gnss.position_sigma_floor_m",
-                self.gnss.position_sigma_floor_m,
-            ),
-            (
-                "gnss.velocity_sigma_floor_mps",
-                self.gnss.velocity_sigma_floor_mps,
-            ),
+            ("gnss.position_sigma_floor_m", g.position_sigma_floor_m),
+            ("gnss.velocity_sigma_floor_mps", g.velocity_sigma_floor_mps),
         ] {
             if !nonneg(v) {
-                return Err(Error::invalid(&ctx, f, "must be a finite number ≥ 0"));
+                return Err(Error::invalid(ctx, f, "must be a finite number ≥ 0"));
             }
         }
         if !self.imu.logging_delay_s.is_finite() {
-            return Err(Error::invalid(
-                &ctx,
-                "imu.logging_delay_s",
-                "must be finite",
-            ));
+            return Err(Error::invalid(ctx, "imu.logging_delay_s", "must be finite"));
         }
+        Ok(())
+    }
+
+    /// The GNSS quality lists name solution qualities 1–6.
+    fn validate_qualities(&self, ctx: &str) -> Result<()> {
         for (f, qs) in [
             ("gnss.use_q", &self.gnss.use_q),
             ("gnss.truth_q", &self.gnss.truth_q),
         ] {
             if qs.is_empty() || qs.iter().any(|q| !(1..=6).contains(q)) {
                 return Err(Error::invalid(
-                    &ctx,
+                    ctx,
                     f,
                     "must list solution qualities 1–6 (1 fix, 2 float, 3 SBAS, 4 DGPS, 5 single, 6 PPP)",
                 ));
             }
         }
-        for v in self
-            .mounting
-            .rotation_deg
+        Ok(())
+    }
+
+    /// The mounting angles are finite.
+    fn validate_mounting(&self, ctx: &str) -> Result<()> {
+        let m = &self.mounting;
+        if m.rotation_deg
             .iter()
-            .chain(&self.mounting.misalignment_deg)
+            .chain(&m.misalignment_deg)
+            .any(|v| !v.is_finite())
         {
-            if !v.is_finite() {
-                return Err(Error::invalid(&ctx, "mounting", "angles must be finite"));
-            }
+            return Err(Error::invalid(ctx, "mounting", "angles must be finite"));
         }
-        self.validate_outages(&ctx)?;
-        self.validate_methods(&ctx)
+        Ok(())
     }
 
     fn validate_outages(&self, ctx: &str) -> Result<()> {
@@ -402,53 +394,8 @@ impl EvalConfig {
                     "give either `windows_s` or random placements (`length_s`, `count`, `seed`, `min_start_s`)",
                 ));
             }
-            (Some(w), None) => {
-                if w.is_empty() {
-                    return Err(Error::invalid(ctx, "outages.windows_s", "is empty"));
-                }
-                let mut sorted = w.clone();
-                sorted.sort_by(|a, b| a[0].total_cmp(&b[0]));
-                for (i, win) in sorted.iter().enumerate() {
-                    if !(win[0].is_finite() && win[1].is_finite() && win[1] > win[0]) {
-                        return Err(Error::invalid(
-                            ctx,
-                            "outages.windows_s",
-                            format!("window [{}, {}] must have end > start", win[0], win[1]),
-                        ));
-                    }
-                    if i > 0 && win[0] < sorted[i - 1][1] {
-                        return Err(Error::invalid(
-                            ctx,
-                            "outages.windows_s",
-                            format!(
-                                "windows [{}, {}] and [{}, {}] overlap",
-                                sorted[i - 1][0],
-                                sorted[i - 1][1],
-                                win[0],
-                                win[1]
-                            ),
-                        ));
-                    }
-                }
-            }
-            (None, Some(l)) => {
-                let lengths = l.to_vec();
-                if lengths.is_empty() || lengths.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-                    return Err(Error::invalid(ctx, "outages.length_s", "must be positive"));
-                }
-                for (f, missing) in [
-                    ("outages.count", o.count.is_none()),
-                    ("outages.seed", o.seed.is_none()),
-                    ("outages.min_start_s", o.min_start_s.is_none()),
-                ] {
-                    if missing {
-                        return Err(Error::invalid(ctx, f, "is required for random placements"));
-                    }
-                }
-                if o.count == Some(0) {
-                    return Err(Error::invalid(ctx, "outages.count", "must be at least 1"));
-                }
-            }
+            (Some(w), None) => validate_windows(w, ctx)?,
+            (None, Some(l)) => validate_random(o, l, ctx)?,
         }
         if o.runs == 0 {
             return Err(Error::invalid(ctx, "outages.runs", "must be at least 1"));
@@ -484,4 +431,57 @@ impl EvalConfig {
         }
         Ok(())
     }
+}
+
+/// Explicit windows must be proper intervals that do not overlap, so each outage is scored once.
+fn validate_windows(w: &[[f64; 2]], ctx: &str) -> Result<()> {
+    if w.is_empty() {
+        return Err(Error::invalid(ctx, "outages.windows_s", "is empty"));
+    }
+    let mut sorted = w.to_vec();
+    sorted.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    for (i, win) in sorted.iter().enumerate() {
+        if !(win[0].is_finite() && win[1].is_finite() && win[1] > win[0]) {
+            return Err(Error::invalid(
+                ctx,
+                "outages.windows_s",
+                format!("window [{}, {}] must have end > start", win[0], win[1]),
+            ));
+        }
+        if i > 0 && win[0] < sorted[i - 1][1] {
+            return Err(Error::invalid(
+                ctx,
+                "outages.windows_s",
+                format!(
+                    "windows [{}, {}] and [{}, {}] overlap",
+                    sorted[i - 1][0],
+                    sorted[i - 1][1],
+                    win[0],
+                    win[1]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Random placements need positive lengths and every setting the draw uses, so runs are reproducible.
+fn validate_random(o: &Outages, l: &Lengths, ctx: &str) -> Result<()> {
+    let lengths = l.to_vec();
+    if lengths.is_empty() || lengths.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+        return Err(Error::invalid(ctx, "outages.length_s", "must be positive"));
+    }
+    for (f, missing) in [
+        ("outages.count", o.count.is_none()),
+        ("outages.seed", o.seed.is_none()),
+        ("outages.min_start_s", o.min_start_s.is_none()),
+    ] {
+        if missing {
+            return Err(Error::invalid(ctx, f, "is required for random placements"));
+        }
+    }
+    if o.count == Some(0) {
+        return Err(Error::invalid(ctx, "outages.count", "must be at least 1"));
+    }
+    Ok(())
 }

@@ -204,31 +204,8 @@ impl Drive {
     ) -> Result<Init> {
         let k0 = self.imu.t_s.iter().position(|&t| t >= 0.0).unwrap_or(0);
         let t0 = self.imu.t_s[k0];
-        let head = self
-            .fixes
-            .iter()
-            .find(|f| f.t_s > t0 && use_q.contains(&f.q) && f.speed() > min_speed)
-            .ok_or_else(|| Error::Data {
-                file: self.gnss_file.clone(),
-                message: format!(
-                    "field `vn`/`ve`: the horizontal speed never exceeds alignment.min_speed_mps = {min_speed} m/s (no motion for the heading alignment{})",
-                    if self.fixes.iter().any(|f| f.vel.is_some()) { "" } else { "; the file has no velocity columns" }
-                ),
-            })?;
-        let moving = self
-            .fixes
-            .iter()
-            .find(|f| f.t_s >= t0 && f.t_s <= t0 + static_s && f.speed() > 0.2);
-        if let Some(m) = moving {
-            return Err(Error::Data {
-                file: self.gnss_file.clone(),
-                message: format!(
-                    "field `vn`/`ve`: the vehicle moves ({:.2} m/s at {:.2} s) inside the static levelling window (alignment.static_s = {static_s} s)",
-                    m.speed(),
-                    m.t_s
-                ),
-            });
-        }
+        let head = self.heading_fix(t0, min_speed, use_q)?;
+        self.check_static(t0, static_s)?;
         let k1 = self
             .imu
             .t_s
@@ -261,5 +238,38 @@ impl Drive {
             gyro_bias: [w.x - w_ie_b.x, w.y - w_ie_b.y, w.z - w_ie_b.z],
             heading_from_s: head.t_s,
         })
+    }
+
+    /// The first usable fix after `t0` faster than `min_speed`: slower courses give no reliable heading.
+    fn heading_fix(&self, t0: f64, min_speed: f64, use_q: &[u8]) -> Result<&Fix> {
+        self.fixes
+            .iter()
+            .find(|f| f.t_s > t0 && use_q.contains(&f.q) && f.speed() > min_speed)
+            .ok_or_else(|| Error::Data {
+                file: self.gnss_file.clone(),
+                message: format!(
+                    "field `vn`/`ve`: the horizontal speed never exceeds alignment.min_speed_mps = {min_speed} m/s (no motion for the heading alignment{})",
+                    if self.fixes.iter().any(|f| f.vel.is_some()) { "" } else { "; the file has no velocity columns" }
+                ),
+            })
+    }
+
+    /// Refuses motion in the levelling window, as levelling assumes the vehicle is at rest.
+    fn check_static(&self, t0: f64, static_s: f64) -> Result<()> {
+        let moving = self
+            .fixes
+            .iter()
+            .find(|f| f.t_s >= t0 && f.t_s <= t0 + static_s && f.speed() > 0.2);
+        if let Some(m) = moving {
+            return Err(Error::Data {
+                file: self.gnss_file.clone(),
+                message: format!(
+                    "field `vn`/`ve`: the vehicle moves ({:.2} m/s at {:.2} s) inside the static levelling window (alignment.static_s = {static_s} s)",
+                    m.speed(),
+                    m.t_s
+                ),
+            });
+        }
+        Ok(())
     }
 }

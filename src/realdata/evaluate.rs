@@ -13,9 +13,10 @@ use rayon::prelude::*;
 
 use super::config::EvalConfig;
 use super::drive::{Drive, Init};
-use super::filter::{PassResult, PassSetup, run_pass};
+use super::filter::{OutageError, PassResult, PassSetup, run_pass};
 use crate::earth::Earth;
 use crate::engine::metrics::{Distribution, improvement_pct, win_rate};
+use crate::engine::registry::{MAX_HORIZ, MEAN_HORIZ};
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
 use crate::io::atomic::write_string;
@@ -193,7 +194,7 @@ pub fn evaluate(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> {
     }
     let pool = b
         .build()
-        .map_err(|e| Error::Input(format!("thread pool: {e}")))?;
+        .map_err(|e| Error::Internal(format!("thread pool: {e}")))?;
     pool.install(|| evaluate_in_pool(cfg, opts))
 }
 
@@ -222,18 +223,7 @@ fn evaluate_in_pool(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> 
         cfg,
         earth,
     };
-    let jobs: Vec<(usize, usize)> = (0..imus.len())
-        .flat_map(|m| (0..placements.len()).map(move |p| (m, p)))
-        .collect();
-    let results: Vec<PassResult> = jobs
-        .par_iter()
-        .map(|&(m, p)| run_pass(&setup, &imus[m], &placements[p].windows))
-        .collect();
-    // Accuracy with GNSS on: one pass per method without outages.
-    let on: Vec<f64> = imus
-        .par_iter()
-        .map(|imu| run_pass(&setup, imu, &[]).gnss_rms_horiz_m)
-        .collect();
+    let (jobs, results, on) = run_passes(&setup, &imus, &placements);
     let t3 = Instant::now();
     let labels: Vec<String> = cfg.methods.iter().map(|m| m.label.clone()).collect();
     let (outages, runs, series) = tables(&labels, &placements, &jobs, &results);
@@ -261,6 +251,27 @@ fn evaluate_in_pool(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> 
     })
 }
 
+/// All (method, placement) passes and the GNSS-on ones, in parallel since each is independent.
+fn run_passes(
+    setup: &PassSetup,
+    imus: &[ImuSeries],
+    placements: &[Placement],
+) -> (Vec<(usize, usize)>, Vec<PassResult>, Vec<f64>) {
+    let jobs: Vec<(usize, usize)> = (0..imus.len())
+        .flat_map(|m| (0..placements.len()).map(move |p| (m, p)))
+        .collect();
+    let results: Vec<PassResult> = jobs
+        .par_iter()
+        .map(|&(m, p)| run_pass(setup, &imus[m], &placements[p].windows))
+        .collect();
+    // Accuracy with GNSS on: one pass per method without outages.
+    let on: Vec<f64> = imus
+        .par_iter()
+        .map(|imu| run_pass(setup, imu, &[]).gnss_rms_horiz_m)
+        .collect();
+    (jobs, results, on)
+}
+
 fn track(drive: &Drive, earth: &Earth) -> Vec<(f64, f64, f64)> {
     let f0 = drive.fixes[0];
     drive
@@ -277,89 +288,152 @@ fn track(drive: &Drive, earth: &Earth) -> Vec<(f64, f64, f64)> {
         .collect()
 }
 
+/// Fills the three output tables in one pass over the jobs, so all list rows in job order.
 fn tables(
     labels: &[String],
     placements: &[Placement],
     jobs: &[(usize, usize)],
     results: &[PassResult],
 ) -> (Table, Table, Table) {
-    let (mut om, mut orun, mut olen, mut oi, mut os, mut oe) =
-        (vec![], vec![], vec![], vec![], vec![], vec![]);
-    let (mut omax, mut omean, mut oend, mut on) = (vec![], vec![], vec![], vec![]);
-    let (mut rm, mut rrun, mut rlen, mut rn, mut rmax, mut rmean, mut rend, mut rrms, mut rup) = (
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-    );
-    let (mut sm, mut so, mut st, mut se) = (vec![], vec![], vec![], vec![]);
+    let mut oc = OutageColumns::default();
+    let mut rc = RunColumns::default();
+    let mut sc = SeriesColumns::default();
     for (&(m, p), r) in jobs.iter().zip(results) {
         let pl = &placements[p];
         for (i, o) in r.outages.iter().enumerate() {
-            om.push(labels[m].clone());
-            orun.push(pl.run as i64);
-            olen.push(o.end_s - o.start_s);
-            oi.push(i as i64);
-            os.push(o.start_s);
-            oe.push(o.end_s);
-            omax.push(o.max_m);
-            omean.push(o.mean_m);
-            oend.push(o.end_m);
-            on.push(o.n_fixes as i64);
+            oc.push(&labels[m], pl, i, o);
             if pl.run == 0 {
-                for &(t, e) in &o.series {
-                    sm.push(labels[m].clone());
-                    so.push(i as i64);
-                    st.push(t);
-                    se.push(e);
-                }
+                sc.push(&labels[m], i, o);
             }
         }
-        let mean = |f: fn(&super::filter::OutageError) -> f64| {
+        rc.push(&labels[m], pl, r);
+    }
+    (oc.table(), rc.table(), sc.table())
+}
+
+/// Columns of `outages.parquet`, grown one outage at a time.
+#[derive(Default)]
+struct OutageColumns {
+    method: Vec<String>,
+    run: Vec<i64>,
+    length_s: Vec<f64>,
+    outage: Vec<i64>,
+    start_s: Vec<f64>,
+    end_s: Vec<f64>,
+    max_m: Vec<f64>,
+    mean_m: Vec<f64>,
+    end_m: Vec<f64>,
+    n_fixes: Vec<i64>,
+}
+
+impl OutageColumns {
+    /// Adds outage `i` of placement `pl`, keeping its run and index so rows can be paired later.
+    fn push(&mut self, label: &str, pl: &Placement, i: usize, o: &OutageError) {
+        self.method.push(label.to_string());
+        self.run.push(pl.run as i64);
+        self.length_s.push(o.end_s - o.start_s);
+        self.outage.push(i as i64);
+        self.start_s.push(o.start_s);
+        self.end_s.push(o.end_s);
+        self.max_m.push(o.max_m);
+        self.mean_m.push(o.mean_m);
+        self.end_m.push(o.end_m);
+        self.n_fixes.push(o.n_fixes as i64);
+    }
+
+    /// The finished table; its column order is part of the output format.
+    fn table(self) -> Table {
+        let mut t = Table::new();
+        t.push("method", Column::Str(self.method))
+            .push("run", Column::I64(self.run))
+            .push("outage", Column::I64(self.outage))
+            .push_f64("length_s", self.length_s)
+            .push_f64("start_s", self.start_s)
+            .push_f64("end_s", self.end_s)
+            .push_f64(MAX_HORIZ, self.max_m)
+            .push_f64(MEAN_HORIZ, self.mean_m)
+            .push_f64("end_horiz_err_m", self.end_m)
+            .push("n_fixes", Column::I64(self.n_fixes));
+        t
+    }
+}
+
+/// Columns of `runs.parquet`, grown one pass at a time.
+#[derive(Default)]
+struct RunColumns {
+    method: Vec<String>,
+    run: Vec<i64>,
+    length_s: Vec<f64>,
+    n_outages: Vec<i64>,
+    max_m: Vec<f64>,
+    mean_m: Vec<f64>,
+    end_m: Vec<f64>,
+    gnss_rms: Vec<f64>,
+    updates: Vec<i64>,
+}
+
+impl RunColumns {
+    /// Adds one pass, its outage errors averaged so runs of any outage count compare.
+    fn push(&mut self, label: &str, pl: &Placement, r: &PassResult) {
+        let mean = |f: fn(&OutageError) -> f64| {
             r.outages.iter().map(f).sum::<f64>() / r.outages.len().max(1) as f64
         };
-        rm.push(labels[m].clone());
-        rrun.push(pl.run as i64);
-        rlen.push(pl.length_s);
-        rn.push(r.outages.len() as i64);
-        rmax.push(mean(|o| o.max_m));
-        rmean.push(mean(|o| o.mean_m));
-        rend.push(mean(|o| o.end_m));
-        rrms.push(r.gnss_rms_horiz_m);
-        rup.push(r.updates as i64);
+        self.method.push(label.to_string());
+        self.run.push(pl.run as i64);
+        self.length_s.push(pl.length_s);
+        self.n_outages.push(r.outages.len() as i64);
+        self.max_m.push(mean(|o| o.max_m));
+        self.mean_m.push(mean(|o| o.mean_m));
+        self.end_m.push(mean(|o| o.end_m));
+        self.gnss_rms.push(r.gnss_rms_horiz_m);
+        self.updates.push(r.updates as i64);
     }
-    let mut o = Table::new();
-    o.push("method", Column::Str(om))
-        .push("run", Column::I64(orun))
-        .push("outage", Column::I64(oi))
-        .push_f64("length_s", olen)
-        .push_f64("start_s", os)
-        .push_f64("end_s", oe)
-        .push_f64("max_horiz_err_m", omax)
-        .push_f64("mean_horiz_err_m", omean)
-        .push_f64("end_horiz_err_m", oend)
-        .push("n_fixes", Column::I64(on));
-    let mut t = Table::new();
-    t.push("method", Column::Str(rm))
-        .push("run", Column::I64(rrun))
-        .push_f64("length_s", rlen)
-        .push("n_outages", Column::I64(rn))
-        .push_f64("mean_max_horiz_err_m", rmax)
-        .push_f64("mean_mean_horiz_err_m", rmean)
-        .push_f64("mean_end_horiz_err_m", rend)
-        .push_f64("gnss_rms_horiz_m", rrms)
-        .push("updates", Column::I64(rup));
-    let mut s = Table::new();
-    s.push("method", Column::Str(sm))
-        .push("outage", Column::I64(so))
-        .push_f64("t_since_start_s", st)
-        .push_f64("horiz_err_m", se);
-    (o, t, s)
+
+    /// The finished table; its column order is part of the output format.
+    fn table(self) -> Table {
+        let mut t = Table::new();
+        t.push("method", Column::Str(self.method))
+            .push("run", Column::I64(self.run))
+            .push_f64("length_s", self.length_s)
+            .push("n_outages", Column::I64(self.n_outages))
+            .push_f64("mean_max_horiz_err_m", self.max_m)
+            .push_f64("mean_mean_horiz_err_m", self.mean_m)
+            .push_f64("mean_end_horiz_err_m", self.end_m)
+            .push_f64("gnss_rms_horiz_m", self.gnss_rms)
+            .push("updates", Column::I64(self.updates));
+        t
+    }
+}
+
+/// Columns of `errors.parquet`, grown one withheld fix at a time.
+#[derive(Default)]
+struct SeriesColumns {
+    method: Vec<String>,
+    outage: Vec<i64>,
+    t_s: Vec<f64>,
+    err_m: Vec<f64>,
+}
+
+impl SeriesColumns {
+    /// Adds the error curve of outage `i`, for the figures of error against time.
+    fn push(&mut self, label: &str, i: usize, o: &OutageError) {
+        for &(t, e) in &o.series {
+            self.method.push(label.to_string());
+            self.outage.push(i as i64);
+            self.t_s.push(t);
+            self.err_m.push(e);
+        }
+    }
+
+    /// The finished table; its column order is part of the output format.
+    fn table(self) -> Table {
+        let mut t = Table::new();
+        t.push("method", Column::Str(self.method))
+            .push("outage", Column::I64(self.outage))
+            .push_f64("t_since_start_s", self.t_s)
+            .push_f64("horiz_err_m", self.err_m);
+        t
+    }
 }
 
 /// One per-outage figure (max, mean or end error).
@@ -426,37 +500,47 @@ fn summary(
         }
     }
     let random = cfg.outages.windows_s.is_none();
+    let passes = Passes {
+        labels,
+        base,
+        jobs,
+        results,
+    };
     for g in groups {
         let ps: Vec<usize> = (0..placements.len())
             .filter(|&i| placements[i].length_s.to_bits() == g.to_bits())
             .collect();
         if random {
-            random_section(&mut md, g, labels, base, &ps, jobs, results);
+            random_section(&mut md, &passes, g, &ps);
         } else {
-            explicit_section(
-                &mut md,
-                labels,
-                base,
-                &placements[ps[0]],
-                ps[0],
-                jobs,
-                results,
-            );
+            explicit_section(&mut md, &passes, &placements[ps[0]], ps[0]);
         }
     }
     md
 }
 
-fn explicit_section(
-    md: &mut String,
-    labels: &[String],
+/// What every summary section reads, bundled so the section writers take few arguments.
+struct Passes<'a> {
+    /// Method labels, in config order.
+    labels: &'a [String],
+    /// Index of the baseline method the improvements are over.
     base: usize,
-    pl: &Placement,
-    p: usize,
-    jobs: &[(usize, usize)],
-    results: &[PassResult],
-) {
-    let get = |m: usize| &results[jobs.iter().position(|&x| x == (m, p)).expect("ran")];
+    /// (method, placement) of each result.
+    jobs: &'a [(usize, usize)],
+    /// One result per job.
+    results: &'a [PassResult],
+}
+
+impl Passes<'_> {
+    /// The pass of method `m` on placement `p`; every pair ran, so a miss is a bug.
+    fn result(&self, m: usize, p: usize) -> &PassResult {
+        &self.results[self.jobs.iter().position(|&x| x == (m, p)).expect("ran")]
+    }
+}
+
+/// Explicit windows are reported window by window, in the layout of the paper's Tables 5 and 6.
+fn explicit_section(md: &mut String, s: &Passes, pl: &Placement, p: usize) {
+    let labels = s.labels;
     for (title, tab) in [
         (
             "Table 5 layout: max / mean horizontal error during each outage (m)",
@@ -478,7 +562,7 @@ fn explicit_section(
         for (i, w) in pl.windows.iter().enumerate() {
             let mut row = format!("| {} | {:.0}–{:.0} |", i + 1, w.0, w.1);
             for m in 0..labels.len() {
-                let o = &get(m).outages[i];
+                let o = &s.result(m, p).outages[i];
                 if tab == 5 {
                     let _ = write!(row, " {} / {} |", f2(o.max_m), f2(o.mean_m));
                 } else {
@@ -487,64 +571,42 @@ fn explicit_section(
             }
             let _ = writeln!(md, "{row}");
         }
-        let mean = |m: usize, f: fn(&super::filter::OutageError) -> f64| {
-            let r = get(m);
-            r.outages.iter().map(f).sum::<f64>() / r.outages.len() as f64
-        };
-        let mut row = String::from("| **mean** | |");
-        let mut imp = format!("| improvement over {} | |", labels[base]);
-        for m in 0..labels.len() {
-            if tab == 5 {
-                let (a, b) = (mean(m, |o| o.max_m), mean(m, |o| o.mean_m));
-                let _ = write!(row, " **{} / {}** |", f2(a), f2(b));
-                let _ = write!(
-                    imp,
-                    " {} / {} |",
-                    pct(mean(base, |o| o.max_m), a),
-                    pct(mean(base, |o| o.mean_m), b)
-                );
-            } else {
-                let a = mean(m, |o| o.end_m);
-                let _ = write!(row, " **{}** |", f2(a));
-                let _ = write!(imp, " {} |", pct(mean(base, |o| o.end_m), a));
-            }
-        }
-        let _ = writeln!(md, "{row}\n{imp}\n");
+        explicit_means(md, s, p, tab);
     }
 }
 
-fn random_section(
-    md: &mut String,
-    len: f64,
-    labels: &[String],
-    base: usize,
-    ps: &[usize],
-    jobs: &[(usize, usize)],
-    results: &[PassResult],
-) {
-    let n_out: usize = ps
-        .iter()
-        .map(|&p| {
-            results[jobs.iter().position(|&x| x == (0, p)).expect("ran")]
-                .outages
-                .len()
-        })
-        .sum();
-    let _ = writeln!(
-        md,
-        "## Random placements of {len} s outages ({} runs, {n_out} outages)\n",
-        ps.len()
-    );
-    let _ = writeln!(
-        md,
-        "Over the outages: mean [95 % interval of the mean], median [distribution-free 95 % interval]; improvement of the mean over {}; paired win rate = share of outages where the method's error is below {}'s.\n",
-        labels[base], labels[base]
-    );
-    let _ = writeln!(
-        md,
-        "| method | metric | mean [95 % CI] | median [95 % CI] | improvement | win rate vs {} |\n|---|---|---|---|---|---|",
-        labels[base]
-    );
+/// The mean and improvement rows closing a Table 5 (`tab` 5) or 6 layout, as the paper's do.
+fn explicit_means(md: &mut String, s: &Passes, p: usize, tab: i32) {
+    let (labels, base) = (s.labels, s.base);
+    let mean = |m: usize, f: Metric| {
+        let r = s.result(m, p);
+        r.outages.iter().map(f).sum::<f64>() / r.outages.len() as f64
+    };
+    let mut row = String::from("| **mean** | |");
+    let mut imp = format!("| improvement over {} | |", labels[base]);
+    for m in 0..labels.len() {
+        if tab == 5 {
+            let (a, b) = (mean(m, |o| o.max_m), mean(m, |o| o.mean_m));
+            let _ = write!(row, " **{} / {}** |", f2(a), f2(b));
+            let _ = write!(
+                imp,
+                " {} / {} |",
+                pct(mean(base, |o| o.max_m), a),
+                pct(mean(base, |o| o.mean_m), b)
+            );
+        } else {
+            let a = mean(m, |o| o.end_m);
+            let _ = write!(row, " **{}** |", f2(a));
+            let _ = write!(imp, " {} |", pct(mean(base, |o| o.end_m), a));
+        }
+    }
+    let _ = writeln!(md, "{row}\n{imp}\n");
+}
+
+/// Random placements are too many to list, so each length gets statistics over all its outages.
+fn random_section(md: &mut String, s: &Passes, len: f64, ps: &[usize]) {
+    let (labels, base) = (s.labels, s.base);
+    random_intro(md, s, len, ps);
     let metrics: [(&str, Metric); 3] = [
         ("max", |o| o.max_m),
         ("mean", |o| o.mean_m),
@@ -552,8 +614,8 @@ fn random_section(
     ];
     for (m, l) in labels.iter().enumerate() {
         for (name, f) in metrics {
-            let v = per_outage(m, ps, jobs, results, f);
-            let b = per_outage(base, ps, jobs, results, f);
+            let v = per_outage(m, ps, s.jobs, s.results, f);
+            let b = per_outage(base, ps, s.jobs, s.results, f);
             let (Some(d), Some(db)) = (Distribution::of(&v), Distribution::of(&b)) else {
                 continue;
             };
@@ -580,6 +642,27 @@ fn random_section(
         }
     }
     md.push('\n');
+}
+
+/// Heading, reading guide and table head of a random section, so its statistics read right.
+fn random_intro(md: &mut String, s: &Passes, len: f64, ps: &[usize]) {
+    let (labels, base) = (s.labels, s.base);
+    let n_out: usize = ps.iter().map(|&p| s.result(0, p).outages.len()).sum();
+    let _ = writeln!(
+        md,
+        "## Random placements of {len} s outages ({} runs, {n_out} outages)\n",
+        ps.len()
+    );
+    let _ = writeln!(
+        md,
+        "Over the outages: mean [95 % interval of the mean], median [distribution-free 95 % interval]; improvement of the mean over {}; paired win rate = share of outages where the method's error is below {}'s.\n",
+        labels[base], labels[base]
+    );
+    let _ = writeln!(
+        md,
+        "| method | metric | mean [95 % CI] | median [95 % CI] | improvement | win rate vs {} |\n|---|---|---|---|---|---|",
+        labels[base]
+    );
 }
 
 /// Write `outages.parquet`, `runs.parquet`, `errors.parquet` and `summary.md` into `out`.

@@ -3,15 +3,16 @@
 //! data needs: an antenna lever arm, σ from the solution file, velocity
 //! updates, fixes between IMU epochs, and errors against withheld fixes.
 
-use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 
 use super::config::{EvalConfig, FilterSettings};
-use super::drive::{Drive, G0, Init};
+use super::drive::{Drive, Fix, G0, Init};
 use crate::earth::Earth;
 use crate::imu::ImuSeries;
-use crate::kf::filter::{ATT, BA, BG, ErrorStateEkf, ImuNoise, Interval, POS, Update, VEL};
+use crate::kf::filter::{ATT, ErrorStateEkf, ImuNoise, POS, Update, VEL};
 use crate::kf::gps;
-use crate::nav::{self, NavState, so3};
+use crate::kf::mech::{self, StepAccum, steps_per_propagation};
+use crate::nav::{NavState, so3};
 
 /// The filter's IMU model from the config's datasheet units.
 pub fn imu_noise(f: &FilterSettings) -> ImuNoise {
@@ -81,60 +82,10 @@ fn window_of(t: f64, windows: &[(f64, f64)]) -> Option<usize> {
     windows.iter().position(|&(a, b)| t > a && t <= b)
 }
 
-/// Sums over the IMU steps since the last covariance propagation.
-struct Accum {
-    start: NavState,
-    dt: f64,
-    c: Matrix3<f64>,
-    f: Vector3<f64>,
-    steps: usize,
-}
-
-impl Accum {
-    fn new(s: &NavState) -> Self {
-        Accum {
-            start: *s,
-            dt: 0.0,
-            c: Matrix3::zeros(),
-            f: Vector3::zeros(),
-            steps: 0,
-        }
-    }
-    fn interval(&self) -> Interval {
-        Interval {
-            dt: self.dt,
-            c_mean: self.c / self.dt,
-            f_mean: self.f / self.dt,
-            state: self.start,
-        }
-    }
-}
-
 /// Antenna position predicted at `tau` seconds after the state's epoch.
 fn antenna(earth: &Earth, s: &NavState, lever: &Vector3<f64>, tau: f64) -> (f64, f64, f64) {
     let d = s.c_bl * lever + s.vel_enu * tau;
     gps::offset_enu(earth, s.lat_rad, s.lon_rad, s.h_m, &d)
-}
-
-/// Closed-loop feedback of the estimate (errors are estimate − truth).
-fn feedback(earth: &Earth, s: &mut NavState, bias: &mut [f64; 6], u: &Update) {
-    let dx = &u.dx;
-    let (lat, lon, h) = gps::offset_enu(
-        earth,
-        s.lat_rad,
-        s.lon_rad,
-        s.h_m,
-        &-Vector3::new(dx[POS], dx[POS + 1], dx[POS + 2]),
-    );
-    s.lat_rad = lat;
-    s.lon_rad = lon;
-    s.h_m = h;
-    s.vel_enu -= Vector3::new(dx[VEL], dx[VEL + 1], dx[VEL + 2]);
-    s.c_bl = so3::exp(&-Vector3::new(dx[ATT], dx[ATT + 1], dx[ATT + 2])) * s.c_bl;
-    for i in 0..3 {
-        bias[i] -= dx[BG + i];
-        bias[3 + i] -= dx[BA + i];
-    }
 }
 
 /// Initial covariance of the navigation states from the config.
@@ -158,7 +109,7 @@ fn update_with(
     setup: &PassSetup,
     s: &NavState,
     omega_b: &Vector3<f64>,
-    fix: &super::drive::Fix,
+    fix: &Fix,
     tau: f64,
 ) -> Option<Update> {
     let g = &setup.cfg.gnss;
@@ -206,78 +157,153 @@ fn update_with(
 /// other aid. Errors are the predicted antenna position against each
 /// withheld fix of a truth quality.
 pub fn run_pass(setup: &PassSetup, imu: &ImuSeries, windows: &[(f64, f64)]) -> PassResult {
-    let earth = &setup.earth;
-    let cfg = setup.cfg;
-    let init = setup.init;
-    let fixes = &setup.drive.fixes;
-    let mut ekf = initial_ekf(&cfg.filter, *earth);
-    let mut state = init.state;
-    let mut bias = [0.0f64; 6];
-    bias[..3].copy_from_slice(&init.gyro_bias);
-    let dt = imu.dt();
-    let m_prop = ((imu.fs_hz / cfg.filter.propagation_hz).round() as usize).max(1);
-    let mut errs: Vec<Vec<(f64, f64)>> = vec![Vec::new(); windows.len()];
-    let (mut sq, mut n_on, mut updates, mut rejected) = (0.0, 0usize, 0usize, 0usize);
-    let mut next = fixes.partition_point(|f| f.t_s <= imu.t_s[init.k0]);
-    let mut acc = Accum::new(&state);
-    for i in init.k0..imu.len() {
-        let g = imu.gyro(i);
-        let a = imu.acc(i);
-        let gc = [g[0] - bias[0], g[1] - bias[1], g[2] - bias[2]];
-        let ac = [a[0] - bias[3], a[1] - bias[4], a[2] - bias[5]];
-        let omega = Vector3::from(gc);
-        let s1 = nav::step(earth, &state, gc, ac, dt);
-        let cm = (state.c_bl + s1.c_bl) * 0.5;
-        acc.c += cm * dt;
-        acc.f += cm * Vector3::from(ac) * dt;
-        acc.dt += dt;
-        acc.steps += 1;
-        state = s1;
-        let t1 = imu.t_s[i] + dt;
-        let mut propagated = false;
-        while next < fixes.len() && fixes[next].t_s <= t1 {
-            let fix = fixes[next];
-            next += 1;
-            let tau = fix.t_s - t1;
-            let truth = cfg.gnss.truth_q.contains(&fix.q);
-            if let Some(w) = window_of(fix.t_s, windows) {
-                if truth {
-                    let p = antenna(earth, &state, &setup.drive.lever_b, tau);
-                    let d = gps::diff_enu(earth, p, (fix.lat_rad, fix.lon_rad, fix.h_m));
-                    errs[w].push((fix.t_s - windows[w].0, d.x.hypot(d.y)));
-                }
-                continue;
-            }
-            if !cfg.gnss.use_q.contains(&fix.q) {
-                continue;
-            }
-            if !propagated && acc.steps > 0 {
-                ekf.propagate(&acc.interval());
-                propagated = true;
-            }
-            if truth {
-                let p = antenna(earth, &state, &setup.drive.lever_b, tau);
-                let d = gps::diff_enu(earth, p, (fix.lat_rad, fix.lon_rad, fix.h_m));
-                sq += d.x * d.x + d.y * d.y;
-                n_on += 1;
-            }
-            match update_with(&mut ekf, setup, &state, &omega, &fix, tau) {
-                Some(u) => {
-                    feedback(earth, &mut state, &mut bias, &u);
-                    updates += 1;
-                }
-                None => rejected += 1,
-            }
-            acc = Accum::new(&state);
-        }
-        if !propagated && acc.steps >= m_prop {
-            ekf.propagate(&acc.interval());
-            acc = Accum::new(&state);
-        } else if propagated {
-            acc = Accum::new(&state);
+    let mut pass = Pass::new(setup, imu, windows);
+    for i in setup.init.k0..imu.len() {
+        pass.imu_step(i);
+    }
+    pass.finish()
+}
+
+/// The state of one pass between IMU samples.
+struct Pass<'a> {
+    setup: &'a PassSetup<'a>,
+    imu: &'a ImuSeries,
+    windows: &'a [(f64, f64)],
+    ekf: ErrorStateEkf,
+    state: NavState,
+    bias: [f64; 6],
+    dt: f64,
+    m_prop: usize,
+    acc: StepAccum,
+    /// (time since the window start, horizontal error) of the withheld fixes, per window.
+    errs: Vec<Vec<(f64, f64)>>,
+    /// Sum of squared horizontal errors at the fixes used, m².
+    sq: f64,
+    n_on: usize,
+    updates: usize,
+    rejected: usize,
+    /// Index of the next fix to meet.
+    next: usize,
+}
+
+impl<'a> Pass<'a> {
+    fn new(setup: &'a PassSetup<'a>, imu: &'a ImuSeries, windows: &'a [(f64, f64)]) -> Self {
+        let cfg = setup.cfg;
+        let init = setup.init;
+        let state = init.state;
+        let mut bias = [0.0f64; 6];
+        bias[..3].copy_from_slice(&init.gyro_bias);
+        Pass {
+            setup,
+            imu,
+            windows,
+            ekf: initial_ekf(&cfg.filter, setup.earth),
+            state,
+            bias,
+            dt: imu.dt(),
+            m_prop: steps_per_propagation(imu.fs_hz, cfg.filter.propagation_hz),
+            acc: StepAccum::new(&state),
+            errs: vec![Vec::new(); windows.len()],
+            sq: 0.0,
+            n_on: 0,
+            updates: 0,
+            rejected: 0,
+            next: setup
+                .drive
+                .fixes
+                .partition_point(|f| f.t_s <= imu.t_s[init.k0]),
         }
     }
-    let outages = windows
+
+    /// Mechanize sample `i`, meet the fixes up to its end, propagate if due.
+    fn imu_step(&mut self, i: usize) {
+        let setup = self.setup;
+        let fixes = &setup.drive.fixes;
+        let gc = mech::step(
+            &setup.earth,
+            &mut self.state,
+            self.imu,
+            i,
+            &self.bias,
+            self.dt,
+            &mut self.acc,
+        );
+        let omega = Vector3::from(gc);
+        let t1 = self.imu.t_s[i] + self.dt;
+        let mut propagated = false;
+        while self.next < fixes.len() && fixes[self.next].t_s <= t1 {
+            let fix = fixes[self.next];
+            self.next += 1;
+            self.meet(&fix, fix.t_s - t1, &omega, &mut propagated);
+        }
+        if !propagated && self.acc.steps() >= self.m_prop {
+            self.ekf.propagate(&self.acc.interval());
+            self.acc = StepAccum::new(&self.state);
+        } else if propagated {
+            self.acc = StepAccum::new(&self.state);
+        }
+    }
+
+    /// One fix `tau` s after the state's epoch: an error sample if it is withheld,
+    /// else (if its quality is used) a propagation if none was made yet, then an update.
+    fn meet(&mut self, fix: &Fix, tau: f64, omega: &Vector3<f64>, propagated: &mut bool) {
+        let g = &self.setup.cfg.gnss;
+        let truth = g.truth_q.contains(&fix.q);
+        if let Some(w) = window_of(fix.t_s, self.windows) {
+            if truth {
+                let d = self.antenna_error(fix, tau);
+                self.errs[w].push((fix.t_s - self.windows[w].0, d.x.hypot(d.y)));
+            }
+            return;
+        }
+        if !g.use_q.contains(&fix.q) {
+            return;
+        }
+        if !*propagated && self.acc.steps() > 0 {
+            self.ekf.propagate(&self.acc.interval());
+            *propagated = true;
+        }
+        if truth {
+            let d = self.antenna_error(fix, tau);
+            self.sq += d.x * d.x + d.y * d.y;
+            self.n_on += 1;
+        }
+        match update_with(&mut self.ekf, self.setup, &self.state, omega, fix, tau) {
+            Some(u) => {
+                mech::feedback(&self.setup.earth, &mut self.state, &mut self.bias, &u);
+                self.updates += 1;
+            }
+            None => self.rejected += 1,
+        }
+        self.acc = StepAccum::new(&self.state);
+    }
+
+    /// Predicted antenna position `tau` s ahead less the fix, ENU m.
+    fn antenna_error(&self, fix: &Fix, tau: f64) -> Vector3<f64> {
+        let earth = &self.setup.earth;
+        let p = antenna(earth, &self.state, &self.setup.drive.lever_b, tau);
+        gps::diff_enu(earth, p, (fix.lat_rad, fix.lon_rad, fix.h_m))
+    }
+
+    fn finish(self) -> PassResult {
+        let n_on = self.n_on;
+        PassResult {
+            outages: outage_errors(self.windows, self.errs),
+            gnss_rms_horiz_m: if n_on > 0 {
+                (self.sq / n_on as f64).sqrt()
+            } else {
+                f64::NAN
+            },
+            gnss_n: n_on,
+            updates: self.updates,
+            rejected: self.rejected,
+        }
+    }
+}
+
+/// The error summary of each window from its withheld-fix series.
+fn outage_errors(windows: &[(f64, f64)], errs: Vec<Vec<(f64, f64)>>) -> Vec<OutageError> {
+    windows
         .iter()
         .zip(errs)
         .map(|(&(a, b), series)| {
@@ -301,16 +327,5 @@ pub fn run_pass(setup: &PassSetup, imu: &ImuSeries, windows: &[(f64, f64)]) -> P
                 series,
             }
         })
-        .collect();
-    PassResult {
-        outages,
-        gnss_rms_horiz_m: if n_on > 0 {
-            (sq / n_on as f64).sqrt()
-        } else {
-            f64::NAN
-        },
-        gnss_n: n_on,
-        updates,
-        rejected,
-    }
+        .collect()
 }

@@ -3,7 +3,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::style::{self, DrawResult, Plot};
+use super::style::{self, DrawResult, LegendEntry, LegendMark, Plot};
 use crate::sensors::allan::AllanPoint;
 
 /// The Allan deviation curve of one signal.
@@ -27,6 +27,71 @@ fn log_label(v: &f64) -> String {
     }
 }
 
+/// Lower and upper end of a point's ±1σ bar (the lower kept above 0 for the log axis).
+fn bar(p: &AllanPoint) -> (f64, f64) {
+    (
+        p.adev * (1.0 - p.rel_error).max(0.05),
+        p.adev * (1.0 + p.rel_error),
+    )
+}
+
+/// The τ and σ ranges of the points, widened by 1.5 at both ends.
+fn bounds(pts: &[&AllanPoint]) -> ((f64, f64), (f64, f64)) {
+    let (t0, t1) = pts.iter().fold((f64::INFINITY, 0.0f64), |a, p| {
+        (a.0.min(p.tau_s), a.1.max(p.tau_s))
+    });
+    let (y0, y1) = pts.iter().fold((f64::INFINITY, 0.0f64), |a, p| {
+        (a.0.min(bar(p).0), a.1.max(bar(p).1))
+    });
+    ((t0 / 1.5, t1 * 1.5), (y0 / 1.5, y1 * 1.5))
+}
+
+/// Blue of the curve.
+const CURVE: RGBColor = RGBColor(31, 119, 180);
+
+impl AllanFigure<'_> {
+    /// The curve, its points and their error bars on log-log axes.
+    fn draw_curve<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        pts: &[&AllanPoint],
+    ) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let ((t0, t1), (y0, y1)) = bounds(pts);
+        let mut chart = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(85)
+            .build_cartesian_2d((t0..t1).log_scale(), (y0..y1).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("cluster time τ (s)")
+            .y_desc(format!("Allan deviation σ_A(τ) ({})", self.unit))
+            .x_label_formatter(&log_label)
+            .y_label_formatter(&log_label)
+            .axis_desc_style(style::label_font())
+            .label_style(style::tick_font())
+            .light_line_style(RGBColor(235, 235, 235))
+            .bold_line_style(RGBColor(210, 210, 210))
+            .draw()?;
+        chart.draw_series(LineSeries::new(
+            pts.iter().map(|p| (p.tau_s, p.adev)),
+            CURVE.stroke_width(2),
+        ))?;
+        chart.draw_series(
+            pts.iter()
+                .map(|p| Circle::new((p.tau_s, p.adev), 3, CURVE.filled())),
+        )?;
+        chart.draw_series(pts.iter().map(|p| {
+            let (lo, hi) = bar(p);
+            PathElement::new(vec![(p.tau_s, lo), (p.tau_s, hi)], BLACK.stroke_width(1))
+        }))?;
+        Ok(())
+    }
+}
+
 impl Plot for AllanFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
     where
@@ -46,63 +111,24 @@ impl Plot for AllanFigure<'_> {
             ))?;
             return Ok(());
         }
-        let lo = |p: &AllanPoint| p.adev * (1.0 - p.rel_error).max(0.05);
-        let hi = |p: &AllanPoint| p.adev * (1.0 + p.rel_error);
-        let (t0, t1) = pts.iter().fold((f64::INFINITY, 0.0f64), |a, p| {
-            (a.0.min(p.tau_s), a.1.max(p.tau_s))
-        });
-        let (y0, y1) = pts.iter().fold((f64::INFINITY, 0.0f64), |a, p| {
-            (a.0.min(lo(p)), a.1.max(hi(p)))
-        });
-        let mut chart = ChartBuilder::on(&body)
-            .margin(12)
-            .x_label_area_size(45)
-            .y_label_area_size(85)
-            .build_cartesian_2d(
-                ((t0 / 1.5)..(t1 * 1.5)).log_scale(),
-                ((y0 / 1.5)..(y1 * 1.5)).log_scale(),
-            )?;
-        chart
-            .configure_mesh()
-            .x_desc("cluster time τ (s)")
-            .y_desc(format!("Allan deviation σ_A(τ) ({})", self.unit))
-            .x_label_formatter(&log_label)
-            .y_label_formatter(&log_label)
-            .axis_desc_style(style::label_font())
-            .label_style(style::tick_font())
-            .light_line_style(RGBColor(235, 235, 235))
-            .bold_line_style(RGBColor(210, 210, 210))
-            .draw()?;
-        let blue = RGBColor(31, 119, 180);
-        chart
-            .draw_series(LineSeries::new(
-                pts.iter().map(|p| (p.tau_s, p.adev)),
-                blue.stroke_width(2),
-            ))?
-            .label("σ_A(τ), overlapping")
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2))
-            });
-        chart.draw_series(
-            pts.iter()
-                .map(|p| Circle::new((p.tau_s, p.adev), 3, blue.filled())),
-        )?;
-        chart
-            .draw_series(pts.iter().map(|p| {
-                PathElement::new(
-                    vec![(p.tau_s, lo(p)), (p.tau_s, hi(p))],
-                    BLACK.stroke_width(1),
-                )
-            }))?
-            .label("±1σ estimation error")
-            .legend(|(x, y)| PathElement::new(vec![(x + 10, y - 6), (x + 10, y + 6)], BLACK));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(style::tick_font())
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(120, 120, 120))
-            .draw()?;
+        // The legend in a column of its own, off the curve.
+        let entries = [
+            LegendEntry {
+                label: "σ_A(τ), overlapping".into(),
+                color: CURVE,
+                mark: LegendMark::Line(2),
+            },
+            LegendEntry {
+                label: "±1σ estimation error".into(),
+                color: BLACK,
+                mark: LegendMark::Line(1),
+            },
+        ];
+        let (chart, legend) = style::split_legend(&body, style::legend_width(&body, &entries)?);
+        self.draw_curve(&chart, &pts)?;
+        if let Some(l) = legend {
+            style::draw_legend(&l, &entries, 12)?;
+        }
         Ok(())
     }
 }

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use plotters::style::RGBColor;
 
 use super::style;
+use crate::engine::{OutageMode, SCENARIO_COPY};
 use crate::error::{Error, Result};
 use crate::io::{Column, Table};
 
@@ -45,6 +46,35 @@ pub struct Results {
     pub methods: Vec<Method>,
     /// Distinct run numbers, ascending.
     pub run_ids: Vec<i64>,
+    /// How the outage windows were evaluated (runs.parquet `outage_mode`).
+    pub outage_mode: OutageMode,
+    /// The scenario as run (`scenario.toml` of the folder), when the folder has it.
+    pub settings: Option<toml::Table>,
+    /// Master seed (manifest.toml), when the folder has it.
+    pub seed: Option<u64>,
+}
+
+/// The folder's copy of the scenario as a TOML table (folders written before it existed
+/// have none: the report then leaves the settings out).
+fn settings(dir: &Path) -> Result<Option<toml::Table>> {
+    let p = dir.join(SCENARIO_COPY);
+    if !p.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&p).map_err(|e| Error::read(&p, e))?;
+    toml::from_str(&text).map(Some).map_err(|e| Error::Config {
+        file: p,
+        message: crate::scenario::describe_toml_error(&text, &e),
+    })
+}
+
+/// The master seed recorded in runs.parquet's key-value metadata (merged folders too).
+fn recorded_seed(dir: &Path) -> Result<Option<u64>> {
+    let kv = crate::io::table::parquet_key_values(&dir.join("runs.parquet"))?;
+    Ok(kv
+        .iter()
+        .find(|(k, _)| k == "seed")
+        .and_then(|(_, v)| v.parse().ok()))
 }
 
 fn optional(dir: &Path, name: &str) -> Result<Option<Table>> {
@@ -54,6 +84,36 @@ fn optional(dir: &Path, name: &str) -> Result<Option<Table>> {
     }
     let t = Table::read_parquet(&p)?;
     Ok((t.n_rows() > 0).then_some(t))
+}
+
+/// The methods in order of first appearance in runs.parquet, each with its colour.
+fn methods_of(runs: &Table, path: &Path) -> Result<Vec<Method>> {
+    let (Some(Column::Str(labels)), Some(Column::Str(kinds))) =
+        (runs.column("method"), runs.column("kind"))
+    else {
+        return Err(Error::Data {
+            file: path.to_path_buf(),
+            message: "missing text columns `method` and `kind`".into(),
+        });
+    };
+    let mut methods: Vec<Method> = Vec::new();
+    for (l, k) in labels.iter().zip(kinds) {
+        if !methods.iter().any(|m| &m.label == l) {
+            methods.push(Method {
+                label: l.clone(),
+                kind: k.clone(),
+                color: style::BLACK_RGB,
+            });
+        }
+    }
+    if methods.is_empty() {
+        return Err(Error::Data {
+            file: path.to_path_buf(),
+            message: "no rows".into(),
+        });
+    }
+    style::assign_colors(&mut methods);
+    Ok(methods)
 }
 
 impl Results {
@@ -71,32 +131,7 @@ impl Results {
         };
         let reference = need("reference.parquet")?;
         let runs = need("runs.parquet")?;
-        let runs_path = dir.join("runs.parquet");
-        let (Some(Column::Str(labels)), Some(Column::Str(kinds))) =
-            (runs.column("method"), runs.column("kind"))
-        else {
-            return Err(Error::Data {
-                file: runs_path,
-                message: "missing text columns `method` and `kind`".into(),
-            });
-        };
-        let mut methods: Vec<Method> = Vec::new();
-        for (l, k) in labels.iter().zip(kinds) {
-            if !methods.iter().any(|m| &m.label == l) {
-                methods.push(Method {
-                    label: l.clone(),
-                    kind: k.clone(),
-                    color: style::BLACK_RGB,
-                });
-            }
-        }
-        if methods.is_empty() {
-            return Err(Error::Data {
-                file: runs_path,
-                message: "no rows".into(),
-            });
-        }
-        style::assign_colors(&mut methods);
+        let methods = methods_of(&runs, &dir.join("runs.parquet"))?;
         let scenario = match runs.column("scenario") {
             Some(Column::Str(s)) => s.first().cloned().unwrap_or_default(),
             _ => String::new(),
@@ -108,6 +143,11 @@ impl Results {
         run_ids.sort_unstable();
         run_ids.dedup();
         let summary_md = std::fs::read_to_string(dir.join("summary.md")).ok();
+        let outage_mode = match runs.column("outage_mode") {
+            Some(Column::Str(s)) => s.first().and_then(|m| OutageMode::from_name(m)),
+            _ => None,
+        }
+        .unwrap_or_default();
         Ok(Results {
             dir: dir.to_path_buf(),
             scenario,
@@ -117,11 +157,27 @@ impl Results {
             signals: optional(dir, "signals.parquet")?,
             summary: optional(dir, "summary.parquet")?,
             summary_md,
+            outage_mode,
+            settings: settings(dir)?,
+            seed: recorded_seed(dir)?,
             reference,
             runs,
             methods,
             run_ids,
         })
+    }
+
+    /// The improvement baseline, by the engine's rule: `evaluation.baseline`, else the first
+    /// raw method.
+    pub fn baseline(&self) -> Option<&Method> {
+        let named = self
+            .settings
+            .as_ref()
+            .and_then(|s| s.get("evaluation")?.get("baseline")?.as_str());
+        match named {
+            Some(label) => self.methods.iter().find(|m| m.label == label),
+            None => self.method_of_kind("raw"),
+        }
     }
 
     /// The method of a given kind (first one), if any.

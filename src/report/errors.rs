@@ -6,6 +6,7 @@ use std::path::Path;
 use super::data::{Results, ints, select, sorted_by, values};
 use super::style::{self, LineFigure, LinePanel, Series};
 use super::{Figure, Section};
+use crate::engine::OutageMode;
 use crate::error::Result;
 use crate::io::Table;
 
@@ -36,7 +37,6 @@ fn figure(title: &str, caption: String, series: Vec<Series>) -> LineFigure {
                 x_desc: "time (s)".into(),
                 y_desc: "horizontal position error (m)".into(),
                 series,
-                legend_upper_left: true,
                 ..Default::default()
             },
             1,
@@ -54,7 +54,11 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
         if !series.is_empty() {
             let name = "horiz_error".to_string();
             let title = format!("Horizontal position error, whole run (run {run})");
-            let fig = figure(&title, "free-inertial from the start".into(), series);
+            let caption = match r.outage_mode {
+                OutageMode::FreeInertial => "free-inertial from the start",
+                OutageMode::Kf => "INS/GPS filter solution, GPS withheld in the outage windows",
+            };
+            let fig = figure(&title, caption.into(), series);
             figs.push(Figure::rendered(&fig, out, name, title, Section::Errors)?);
         }
     }
@@ -79,9 +83,14 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
         );
         let name = format!("horiz_error_outage{o}");
         let title = format!("Horizontal position error, outage {o} (run {run})");
-        let caption = format!(
-            "mechanization restarted from the reference at {t0:.1} s, unaided until {t1:.1} s"
-        );
+        let caption = match r.outage_mode {
+            OutageMode::FreeInertial => format!(
+                "mechanization restarted from the reference at {t0:.1} s, unaided until {t1:.1} s"
+            ),
+            OutageMode::Kf => format!(
+                "filter aided by GPS until {t0:.1} s, then coasting on the IMU alone until {t1:.1} s"
+            ),
+        };
         let fig = figure(&title, caption, series);
         figs.push(Figure::rendered(&fig, out, name, title, Section::Errors)?);
     }

@@ -46,7 +46,21 @@ pub fn inline_svg(svg: &str) -> String {
     format!("<svg{attrs} role=\"img\" style=\"width:100%;height:auto\"{rest}")
 }
 
-/// A tiny Markdown subset (headings, pipe tables, paragraphs) to HTML, for summary.md.
+/// Escaped text with `code` spans (pairs of backticks) as `<code>`.
+fn inline(s: &str) -> String {
+    let mut out = String::new();
+    for (i, part) in escape(s).split('`').enumerate() {
+        if i % 2 == 1 {
+            let _ = write!(out, "<code>{part}</code>");
+        } else {
+            out.push_str(part);
+        }
+    }
+    out
+}
+
+/// A tiny Markdown subset (headings, pipe tables, paragraphs, `code` spans) to HTML, for
+/// summary.md and the report's text sections.
 pub fn markdown_to_html(md: &str, heading_offset: usize) -> String {
     let mut out = String::new();
     let mut in_table = false;
@@ -68,7 +82,7 @@ pub fn markdown_to_html(md: &str, heading_offset: usize) -> String {
             let tag = if header_done { "td" } else { "th" };
             out.push_str("<tr>");
             for c in cells {
-                let _ = write!(out, "<{tag}>{}</{tag}>", escape(c));
+                let _ = write!(out, "<{tag}>{}</{tag}>", inline(c));
             }
             out.push_str("</tr>\n");
             header_done = true;
@@ -86,7 +100,7 @@ pub fn markdown_to_html(md: &str, heading_offset: usize) -> String {
             let level = (hashes + heading_offset).min(6);
             let _ = writeln!(out, "<h{level}>{}</h{level}>", escape(l[hashes..].trim()));
         } else {
-            let _ = writeln!(out, "<p>{}</p>", escape(l));
+            let _ = writeln!(out, "<p>{}</p>", inline(l));
         }
     }
     if in_table {
@@ -120,12 +134,12 @@ mod tests {
     #[test]
     fn markdown_tables_and_headings_convert() {
         let h = markdown_to_html(
-            "# T <1>\n\ntext & more\n\n| a | b |\n|---|---|\n| 1 | 2 |\n",
+            "# T <1>\n\ntext & `more`\n\n| a | `b` |\n|---|---|\n| 1 | 2 |\n",
             1,
         );
         assert_eq!(
             h,
-            "<h2>T &lt;1&gt;</h2>\n<p>text &amp; more</p>\n<table>\n<tr><th>a</th><th>b</th></tr>\n<tr><td>1</td><td>2</td></tr>\n</table>\n"
+            "<h2>T &lt;1&gt;</h2>\n<p>text &amp; <code>more</code></p>\n<table>\n<tr><th>a</th><th><code>b</code></th></tr>\n<tr><td>1</td><td>2</td></tr>\n</table>\n"
         );
     }
 }

@@ -12,6 +12,8 @@ pub mod map;
 mod montecarlo;
 pub mod psd;
 pub mod realdata;
+pub mod road;
+mod settings;
 mod signals;
 pub mod style;
 pub mod tables;
@@ -21,6 +23,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::axis::Axis;
+use crate::engine::OutageMode;
 use crate::error::{Error, Result};
 use crate::io::atomic::write_string;
 use crate::sensors::allan::AllanPoint;
@@ -62,16 +65,23 @@ impl Section {
         }
     }
 
-    fn intro(self) -> &'static str {
+    fn intro(self, mode: OutageMode) -> &'static str {
+        let kf = mode == OutageMode::Kf;
         match self {
             Section::Signals => {
-                "Reference (error-free) IMU against each method's output for one series run; the lower panel zooms into the window around the largest reference excursion."
+                "Reference (error-free) IMU against each method's output for one series run; the lower panel zooms into the window around the largest reference excursion, with the raw (NSY) signal drawn wide under the others so it shows even where they cover it."
+            }
+            Section::Trajectory if kf => {
+                "Horizontal track of each method's INS/GPS filter solution for one series run (GPS withheld in the outage windows), east/north metres from the start, equal scales on both axes."
             }
             Section::Trajectory => {
                 "Free-inertial horizontal track of each method's mechanization for one series run, east/north metres from the start, equal scales on both axes."
             }
             Section::Psd => {
-                "Welch PSD (Hann window, 50 % overlap, one-sided) of each method's output and of the reference for one series run."
+                "Welch PSD (Hann window, 50 % overlap, one-sided) of each method's output and of the reference for one series run, on a logarithmic frequency axis from the first bin above 0 Hz."
+            }
+            Section::Errors if kf => {
+                "Horizontal position error of each method's INS/GPS filter solution for one series run, over the whole run and in each outage window (the filter aided by GPS up to the window start, then coasting on the IMU alone)."
             }
             Section::Errors => {
                 "Horizontal position error of each method for one series run, over the whole run and in each free-inertial outage window (mechanization restarted from the reference at the window start)."
@@ -153,6 +163,59 @@ fn methods_line(r: &data::Results) -> String {
 
 const TABLE_NOTE: &str = "Paper: Noureldin et al. (2012), Table 3, one simulated 120 s trajectory. Ours: median over the Monte Carlo runs with the distribution-free 95 % confidence interval of the median; improvement over the baseline is computed per run, then the median. A method is matched to the paper's row by label, else by kind.";
 
+/// What a free-inertial (Table 3) report says about the reproduction (docs/report/).
+const ABOUT_FREE_INERTIAL: &str = include_str!("../../docs/report/free-inertial.md");
+/// What a road-test (INS/GPS filter) report says about the reproduction.
+const ABOUT_ROAD: &str = include_str!("../../docs/report/road.md");
+
+/// A section of text (Markdown) shown before the figures.
+struct TextSection {
+    heading: String,
+    body: String,
+}
+
+/// The paper's table this experiment is set beside: Table 3 for free-inertial scenarios,
+/// Table 5 or 6 (by IMU) for the INS/GPS filter scenarios.
+fn comparison(r: &data::Results, rows: &[tables::Row]) -> TextSection {
+    if r.outage_mode == OutageMode::FreeInertial {
+        return TextSection {
+            heading: "Table 3: the paper beside this experiment".into(),
+            body: format!("{}\n{TABLE_NOTE}\n", tables::markdown(rows)),
+        };
+    }
+    let profile = r
+        .settings
+        .as_ref()
+        .and_then(|s| s.get("imu")?.get("profile")?.as_str());
+    let which = road::RoadTable::for_profile(profile);
+    TextSection {
+        heading: which.heading().into(),
+        body: road::markdown(r, which),
+    }
+}
+
+/// The comparison table, what it means, and the scenario's settings.
+fn text_sections(r: &data::Results, rows: &[tables::Row]) -> Vec<TextSection> {
+    let about = match r.outage_mode {
+        OutageMode::FreeInertial => ABOUT_FREE_INERTIAL,
+        OutageMode::Kf => ABOUT_ROAD,
+    };
+    let mut out = vec![
+        comparison(r, rows),
+        TextSection {
+            heading: "About this reproduction".into(),
+            body: about.to_string(),
+        },
+    ];
+    if let Some(body) = settings::markdown(r) {
+        out.push(TextSection {
+            heading: "Scenario settings".into(),
+            body,
+        });
+    }
+    out
+}
+
 fn markdown(r: &data::Results, rows: &[tables::Row], figs: &[Figure]) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# insbench report: {}\n", r.scenario);
@@ -162,15 +225,15 @@ fn markdown(r: &data::Results, rows: &[tables::Row], figs: &[Figure]) -> String 
         r.run_ids.len(),
         methods_line(r)
     );
-    let _ = writeln!(md, "## Table 3: the paper beside this experiment\n");
-    let _ = writeln!(md, "{}", tables::markdown(rows));
-    let _ = writeln!(md, "{TABLE_NOTE}\n");
+    for t in text_sections(r, rows) {
+        let _ = writeln!(md, "## {}\n\n{}", t.heading, t.body);
+    }
     for s in Section::ALL {
         let in_s: Vec<&Figure> = figs.iter().filter(|f| f.section == s).collect();
         if in_s.is_empty() {
             continue;
         }
-        let _ = writeln!(md, "## {}\n\n{}\n", s.heading(), s.intro());
+        let _ = writeln!(md, "## {}\n\n{}\n", s.heading(), s.intro(r.outage_mode));
         for f in in_s {
             let _ = writeln!(
                 md,
@@ -192,6 +255,24 @@ fn markdown(r: &data::Results, rows: &[tables::Row], figs: &[Figure]) -> String 
         }
     }
     md
+}
+
+/// The figures of one section as HTML, their SVG inlined.
+fn html_figures(h: &mut String, figs: &[&Figure], out: &Path) -> Result<()> {
+    use html::escape;
+    for f in figs {
+        let p = out.join(format!("{}.svg", f.name));
+        let svg = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+        let _ = writeln!(
+            h,
+            "<figure>\n{}\n<figcaption>{} ({}.png, {}.svg)</figcaption>\n</figure>",
+            html::inline_svg(&svg),
+            escape(&f.title),
+            escape(&f.name),
+            escape(&f.name)
+        );
+    }
+    Ok(())
 }
 
 fn html_page(
@@ -216,21 +297,10 @@ fn html_page(
         r.run_ids.len(),
         escape(&methods_line(r))
     );
-    let _ = writeln!(h, "<h2>Table 3: the paper beside this experiment</h2>");
-    h.push_str("<table>\n<tr>");
-    for c in tables::HEADERS {
-        let _ = write!(h, "<th>{}</th>", escape(c));
+    for t in text_sections(r, rows) {
+        let _ = writeln!(h, "<h2>{}</h2>", escape(&t.heading));
+        h.push_str(&html::markdown_to_html(&t.body, 2));
     }
-    h.push_str("</tr>\n");
-    for row in tables::cells(rows) {
-        h.push_str("<tr>");
-        for c in row {
-            let _ = write!(h, "<td>{}</td>", escape(&c));
-        }
-        h.push_str("</tr>\n");
-    }
-    h.push_str("</table>\n");
-    let _ = writeln!(h, "<p>{}</p>", escape(TABLE_NOTE));
     for s in Section::ALL {
         let in_s: Vec<&Figure> = figs.iter().filter(|f| f.section == s).collect();
         if in_s.is_empty() {
@@ -240,20 +310,9 @@ fn html_page(
             h,
             "<h2>{}</h2>\n<p>{}</p>",
             escape(s.heading()),
-            escape(s.intro())
+            escape(s.intro(r.outage_mode))
         );
-        for f in in_s {
-            let p = out.join(format!("{}.svg", f.name));
-            let svg = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
-            let _ = writeln!(
-                h,
-                "<figure>\n{}\n<figcaption>{} ({}.png, {}.svg)</figcaption>\n</figure>",
-                html::inline_svg(&svg),
-                escape(&f.title),
-                escape(&f.name),
-                escape(&f.name)
-            );
-        }
+        html_figures(&mut h, &in_s, out)?;
     }
     if let Some(s) = &r.summary_md {
         let _ = writeln!(h, "<h2>Engine summary (summary.md)</h2>");
@@ -261,6 +320,17 @@ fn html_page(
     }
     h.push_str("</body>\n</html>\n");
     Ok(h)
+}
+
+/// Write an Allan analysis as `<base>.csv`, `<base>.parquet` and the plot `<base>.png`.
+pub fn write_allan(a: &crate::sensors::allan::AllanAnalysis, base: &Path) -> Result<()> {
+    let mut table = crate::io::Table::new();
+    table.push_f64("tau_s", a.points.iter().map(|p| p.tau_s).collect());
+    table.push_f64("adev", a.points.iter().map(|p| p.adev).collect());
+    table.push_f64("rel_error", a.points.iter().map(|p| p.rel_error).collect());
+    table.write_csv(&base.with_extension("csv"))?;
+    table.write_parquet(&base.with_extension("parquet"))?;
+    allan_plot(&a.points, &a.column, &a.column, &base.with_extension("png"))
 }
 
 /// Log-log plot of an Allan deviation curve (PNG or SVG by extension).

@@ -5,11 +5,13 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
-use super::data::{Results, ints, select, values};
-use super::style::{self, DrawResult, Plot};
+use super::data::{Method, Results, ints, select, values};
+use super::style::{self, DrawResult, LegendEntry, LegendMark, Plot};
 use super::{Figure, Section};
+use crate::engine::registry::{MAX_HORIZ, MEAN_HORIZ, OUTAGE_AVG_MAX_HORIZ, OUTAGE_AVG_MEAN_HORIZ};
 use crate::error::Result;
 
 /// Quantile with linear interpolation between order statistics (Hyndman & Fan 1996, type 7).
@@ -86,12 +88,80 @@ struct BoxPanel {
     groups: Vec<Group>,
 }
 
-struct BoxFigure {
-    title: String,
-    panels: Vec<BoxPanel>,
+/// A panel of a [`RowFigure`].
+trait RowPanel {
+    fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static;
 }
 
-impl BoxPanel {
+/// Both Monte Carlo figures lay their panels out in one row of equal widths under the title.
+struct RowFigure<P> {
+    title: String,
+    panels: Vec<P>,
+}
+
+impl<P: RowPanel> Plot for RowFigure<P> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let body = root.titled(&self.title, style::title_font())?;
+        let areas = body.split_evenly((1, self.panels.len().max(1)));
+        for (p, a) in self.panels.iter().zip(&areas) {
+            p.draw(a)?;
+        }
+        Ok(())
+    }
+}
+
+/// One group's box, whiskers, median and jittered run points at `x`.
+fn draw_box<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    x: f64,
+    g: &Group,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    let v: Vec<f64> = g.values.iter().map(|p| p.1).collect();
+    let Some(b) = BoxStats::of(&v) else {
+        return Ok(());
+    };
+    let c = g.color;
+    let w = 0.3;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(x - w, b.q1), (x + w, b.q3)],
+        c.mix(0.2).filled(),
+    )))?;
+    chart.draw_series(std::iter::once(Rectangle::new(
+        [(x - w, b.q1), (x + w, b.q3)],
+        c.stroke_width(2),
+    )))?;
+    let lines = [
+        vec![(x - w, b.median), (x + w, b.median)],
+        vec![(x, b.q3), (x, b.whisker_hi)],
+        vec![(x, b.q1), (x, b.whisker_lo)],
+        vec![(x - w / 2.0, b.whisker_hi), (x + w / 2.0, b.whisker_hi)],
+        vec![(x - w / 2.0, b.whisker_lo), (x + w / 2.0, b.whisker_lo)],
+    ];
+    for (k, l) in lines.into_iter().enumerate() {
+        let style = if k == 0 {
+            BLACK.stroke_width(3)
+        } else {
+            c.stroke_width(2)
+        };
+        chart.draw_series(std::iter::once(PathElement::new(l, style)))?;
+    }
+    chart.draw_series(
+        g.values
+            .iter()
+            .map(|&(run, y)| Circle::new((x + 0.5 * w * jitter(run), y), 3, c.mix(0.7).filled())),
+    )?;
+    Ok(())
+}
+
+impl RowPanel for BoxPanel {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static,
@@ -132,68 +202,9 @@ impl BoxPanel {
             .bold_line_style(RGBColor(210, 210, 210))
             .draw()?;
         for (i, g) in self.groups.iter().enumerate() {
-            let x = i as f64;
-            let v: Vec<f64> = g.values.iter().map(|p| p.1).collect();
-            let Some(b) = BoxStats::of(&v) else {
-                continue;
-            };
-            let c = g.color;
-            let w = 0.3;
-            chart.draw_series(std::iter::once(Rectangle::new(
-                [(x - w, b.q1), (x + w, b.q3)],
-                c.mix(0.2).filled(),
-            )))?;
-            chart.draw_series(std::iter::once(Rectangle::new(
-                [(x - w, b.q1), (x + w, b.q3)],
-                c.stroke_width(2),
-            )))?;
-            let lines = [
-                vec![(x - w, b.median), (x + w, b.median)],
-                vec![(x, b.q3), (x, b.whisker_hi)],
-                vec![(x, b.q1), (x, b.whisker_lo)],
-                vec![(x - w / 2.0, b.whisker_hi), (x + w / 2.0, b.whisker_hi)],
-                vec![(x - w / 2.0, b.whisker_lo), (x + w / 2.0, b.whisker_lo)],
-            ];
-            for (k, l) in lines.into_iter().enumerate() {
-                let style = if k == 0 {
-                    BLACK.stroke_width(3)
-                } else {
-                    c.stroke_width(2)
-                };
-                chart.draw_series(std::iter::once(PathElement::new(l, style)))?;
-            }
-            chart.draw_series(g.values.iter().map(|&(run, y)| {
-                Circle::new((x + 0.5 * w * jitter(run), y), 3, c.mix(0.7).filled())
-            }))?;
+            draw_box(&mut chart, i as f64, g)?;
         }
         Ok(())
-    }
-}
-
-/// Both Monte Carlo figures lay their panels out in one row of equal widths under the title.
-fn side_by_side<DB: DrawingBackend, P>(
-    root: &DrawingArea<DB, Shift>,
-    title: &str,
-    panels: &[P],
-    draw: impl Fn(&P, &DrawingArea<DB, Shift>) -> DrawResult,
-) -> DrawResult
-where
-    DB::ErrorType: 'static,
-{
-    let body = root.titled(title, style::title_font())?;
-    let areas = body.split_evenly((1, panels.len().max(1)));
-    for (p, a) in panels.iter().zip(&areas) {
-        draw(p, a)?;
-    }
-    Ok(())
-}
-
-impl Plot for BoxFigure {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
-    where
-        DB::ErrorType: 'static,
-    {
-        side_by_side(root, &self.title, &self.panels, |p, a| p.draw(a))
     }
 }
 
@@ -205,40 +216,102 @@ struct HistPanel {
     color: RGBColor,
 }
 
-struct HistFigure {
-    title: String,
-    panels: Vec<HistPanel>,
+/// Histogram bins that follow the spread of the data present: the Freedman–Diaconis width
+/// 2·IQR·n^(−1/3) over a robust range (from the least to the greatest value within 3 IQR
+/// of the quartiles), 5 to 50 bins. With no spread (IQR 0) Sturges' count over the whole range.
+/// Returns (low edge, high edge, bin count); values outside are left out of the bins.
+pub fn bins(v: &[f64]) -> (f64, f64, usize) {
+    let s = sorted_finite(v);
+    let sturges = ((s.len().max(1) as f64).log2().ceil() as usize + 1).max(5);
+    let (q1, q3) = (quantile(&s, 0.25), quantile(&s, 0.75));
+    let iqr = q3 - q1;
+    if s.is_empty() || iqr.is_nan() || iqr <= 0.0 {
+        let (lo, hi) = style::range(s.iter().copied(), 0.02);
+        return (lo, hi, sturges);
+    }
+    // The data actually present inside the fences, so one wild run does not stretch the axis.
+    let lo = *s.iter().find(|&&x| x >= q1 - 3.0 * iqr).unwrap_or(&q1);
+    let hi = *s
+        .iter()
+        .rev()
+        .find(|&&x| x <= q3 + 3.0 * iqr)
+        .unwrap_or(&q3);
+    let width = 2.0 * iqr / (s.len() as f64).cbrt();
+    let n = (((hi - lo) / width).ceil() as usize).clamp(5, 50);
+    // A little room at both ends so the extreme values do not sit on the frame.
+    let pad = 0.02 * (hi - lo);
+    (lo - pad, hi + pad, n)
 }
 
-/// Bin edges over the data's range: Sturges' rule count, at least 5 bins.
-pub fn bins(v: &[f64]) -> (f64, f64, usize) {
-    let (lo, hi) = style::range(v.iter().copied(), 0.02);
-    let n = ((v.len().max(1) as f64).log2().ceil() as usize + 1).max(5);
-    (lo, hi, n)
+/// The finite values, sorted.
+fn sorted_finite(v: &[f64]) -> Vec<f64> {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    s.sort_by(f64::total_cmp);
+    s
 }
+
+/// Counts per bin of the finite values inside [lo, hi], and how many fall outside.
+pub fn histogram(v: &[f64], (lo, hi, n): (f64, f64, usize)) -> (Vec<usize>, usize) {
+    let w = (hi - lo) / n as f64;
+    let mut counts = vec![0usize; n];
+    let mut outside = 0;
+    for &x in v.iter().filter(|x| x.is_finite()) {
+        if x < lo || x > hi {
+            outside += 1;
+        } else {
+            counts[(((x - lo) / w).floor() as usize).min(n - 1)] += 1;
+        }
+    }
+    (counts, outside)
+}
+
+/// Red of the median line.
+const MEDIAN_RED: RGBColor = RGBColor(214, 39, 40);
 
 impl HistPanel {
+    /// The zero line, the median and a note of the runs beyond the axis.
+    fn legend_entries(&self, median: f64, outside: usize) -> Vec<LegendEntry> {
+        let mut entries = vec![LegendEntry {
+            label: "no improvement".into(),
+            color: BLACK,
+            mark: LegendMark::Line(2),
+        }];
+        if median.is_finite() {
+            entries.push(LegendEntry {
+                label: format!("median {} %", style::num(median)),
+                color: MEDIAN_RED,
+                mark: LegendMark::Line(2),
+            });
+        }
+        if outside > 0 {
+            entries.push(LegendEntry {
+                label: format!("{outside} beyond the axis"),
+                color: BLACK,
+                mark: LegendMark::Note,
+            });
+        }
+        entries
+    }
+}
+
+impl RowPanel for HistPanel {
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
         let (lo, hi, n) = bins(&self.values);
         let w = (hi - lo) / n as f64;
-        let mut counts = vec![0usize; n];
-        for &v in &self.values {
-            if v.is_finite() {
-                counts[(((v - lo) / w).floor() as usize).min(n - 1)] += 1;
-            }
-        }
+        let (counts, outside) = histogram(&self.values, (lo, hi, n));
+        let median = quantile(&sorted_finite(&self.values), 0.5);
+        let entries = self.legend_entries(median, outside);
+        let (area, legend) = style::split_legend(area, style::legend_width(area, &entries)?);
         let top = *counts.iter().max().unwrap_or(&1) as f64 * 1.15 + 0.5;
-        let x0 = lo.min(0.0);
-        let x1 = hi.max(0.0);
-        let mut chart = ChartBuilder::on(area)
+        let mut chart = ChartBuilder::on(&area)
             .caption(&self.caption, style::caption_font())
             .margin(12)
             .x_label_area_size(45)
             .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, 0.0..top)?;
+            .build_cartesian_2d(lo.min(0.0)..hi.max(0.0), 0.0..top)?;
         chart
             .configure_mesh()
             .x_desc(self.x_desc.as_str())
@@ -250,58 +323,32 @@ impl HistPanel {
             .bold_line_style(RGBColor(210, 210, 210))
             .draw()?;
         let c = self.color;
-        chart.draw_series(counts.iter().enumerate().map(|(i, &k)| {
-            let a = lo + i as f64 * w;
-            Rectangle::new([(a, 0.0), (a + w, k as f64)], c.mix(0.5).filled())
-        }))?;
-        chart.draw_series(counts.iter().enumerate().map(|(i, &k)| {
-            let a = lo + i as f64 * w;
-            Rectangle::new([(a, 0.0), (a + w, k as f64)], c.stroke_width(1))
-        }))?;
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(0.0, 0.0), (0.0, top)],
-                BLACK.stroke_width(2),
-            )))?
-            .label("no improvement")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        let mut s: Vec<f64> = self
-            .values
-            .iter()
-            .copied()
-            .filter(|v| v.is_finite())
-            .collect();
-        s.sort_by(f64::total_cmp);
-        let med = quantile(&s, 0.5);
-        if med.is_finite() {
-            let red = RGBColor(214, 39, 40);
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(med, 0.0), (med, top)],
-                    red.stroke_width(2),
-                )))?
-                .label(format!("median {} %", style::num(med)))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], red.stroke_width(2))
-                });
+        let bar = |i: usize, k: usize| {
+            [
+                (lo + i as f64 * w, 0.0),
+                (lo + (i + 1) as f64 * w, k as f64),
+            ]
+        };
+        let bars = counts.iter().enumerate();
+        chart.draw_series(
+            bars.clone()
+                .map(|(i, &k)| Rectangle::new(bar(i, k), c.mix(0.5).filled())),
+        )?;
+        chart.draw_series(bars.map(|(i, &k)| Rectangle::new(bar(i, k), c.stroke_width(1))))?;
+        let mut marks = vec![(0.0, BLACK)];
+        if median.is_finite() {
+            marks.push((median, MEDIAN_RED));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .label_font(style::tick_font())
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(120, 120, 120))
-            .draw()?;
+        for (x, colour) in marks {
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(x, 0.0), (x, top)],
+                colour.stroke_width(2),
+            )))?;
+        }
+        if let Some(l) = legend {
+            style::draw_legend(&l, &entries, style::LEGEND_TOP)?;
+        }
         Ok(())
-    }
-}
-
-impl Plot for HistFigure {
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
-    where
-        DB::ErrorType: 'static,
-    {
-        side_by_side(root, &self.title, &self.panels, |p, a| p.draw(a))
     }
 }
 
@@ -326,41 +373,49 @@ pub fn paired_improvement(a: &BTreeMap<i64, f64>, b: &BTreeMap<i64, f64>) -> Vec
 }
 
 /// Box plots of max/mean horizontal error (whole run, and outage average when present) and
-/// the FOS-over-wavelet improvement histogram.
+/// the paired improvement histograms of each pair of de-noising methods.
 pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
+    box_figures(r, out, figs)?;
+    improvement_figures(r, out, figs)
+}
+
+/// One group per method with values of `metric`, methods without any left out.
+fn groups(r: &Results, metric: &str) -> Vec<Group> {
+    r.methods
+        .iter()
+        .map(|m| Group {
+            label: m.label.clone(),
+            color: m.color,
+            values: by_run(r, &m.label, metric).into_iter().collect(),
+        })
+        .filter(|g| !g.values.is_empty())
+        .collect()
+}
+
+/// The box figures of the whole-run and outage-average horizontal errors.
+fn box_figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
     let n_runs = r.run_ids.len();
-    let groups = |metric: &str| -> Vec<Group> {
-        r.methods
-            .iter()
-            .map(|m| Group {
-                label: m.label.clone(),
-                color: m.color,
-                values: by_run(r, &m.label, metric).into_iter().collect(),
-            })
-            .filter(|g| !g.values.is_empty())
-            .collect()
-    };
     let sets = [
         (
             "mc_horiz_error",
             "Monte Carlo: horizontal error over the whole run",
-            "max_horiz_err_m",
-            "mean_horiz_err_m",
+            MAX_HORIZ,
+            MEAN_HORIZ,
         ),
         (
             "mc_outage_horiz_error",
             "Monte Carlo: horizontal error in outage windows (average over windows)",
-            "outage_avg_max_horiz_err_m",
-            "outage_avg_mean_horiz_err_m",
+            OUTAGE_AVG_MAX_HORIZ,
+            OUTAGE_AVG_MEAN_HORIZ,
         ),
     ];
     for (name, title, max_metric, mean_metric) in sets {
-        let (gmax, gmean) = (groups(max_metric), groups(mean_metric));
+        let (gmax, gmean) = (groups(r, max_metric), groups(r, mean_metric));
         if gmax.is_empty() || gmean.is_empty() {
             continue;
         }
         let title = format!("{title} ({n_runs} runs)");
-        let fig = BoxFigure {
+        let fig = RowFigure {
             title: title.clone(),
             panels: vec![
                 BoxPanel {
@@ -383,42 +438,93 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
             Section::MonteCarlo,
         )?);
     }
+    Ok(())
+}
 
-    let (Some(fos), Some(wdn)) = (r.method_of_kind("fos"), r.method_of_kind("wavelet")) else {
-        return Ok(());
-    };
-    let panels: Vec<HistPanel> = [("max", "max_horiz_err_m"), ("mean", "mean_horiz_err_m")]
+/// Histogram panels of the paired improvement of method `a` over method `b` in max and mean error.
+fn improvement_panels(r: &Results, a: &Method, b: &Method) -> Vec<HistPanel> {
+    [("max", MAX_HORIZ), ("mean", MEAN_HORIZ)]
         .into_iter()
         .filter_map(|(what, metric)| {
-            let v = paired_improvement(
-                &by_run(r, &fos.label, metric),
-                &by_run(r, &wdn.label, metric),
-            );
+            let v = paired_improvement(&by_run(r, &a.label, metric), &by_run(r, &b.label, metric));
             let wins = v.iter().filter(|x| **x > 0.0).count();
             (!v.is_empty()).then(|| HistPanel {
                 caption: format!(
                     "{what} horizontal error: {} better in {wins} of {} runs",
-                    fos.label,
+                    a.label,
                     v.len()
                 ),
                 x_desc: format!(
                     "improvement of {} over {} (%), ({}−{})/{}",
-                    fos.label, wdn.label, wdn.label, fos.label, wdn.label
+                    a.label, b.label, b.label, a.label, b.label
                 ),
                 values: v,
-                color: fos.color,
+                color: a.color,
             })
         })
+        .collect()
+}
+
+/// A figure file stem part from a method label: lower case, letters and digits only.
+fn stem(label: &str) -> String {
+    label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() {
+                c.to_ascii_lowercase()
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// The pairs of de-noising methods (not the baseline, not raw) compared head to head:
+/// each later method over each earlier one, in scenario order (FOS over WDN in the paper's).
+fn pairs(r: &Results) -> Vec<(&Method, &Method)> {
+    let base = r.baseline().map(|m| m.label.as_str());
+    let ms: Vec<&Method> = r
+        .methods
+        .iter()
+        .filter(|m| m.kind != "raw" && Some(m.label.as_str()) != base)
         .collect();
+    let mut out = Vec::new();
+    for (j, later) in ms.iter().enumerate() {
+        for earlier in &ms[..j] {
+            out.push((*later, *earlier));
+        }
+    }
+    out
+}
+
+/// The paired improvement histograms of every pair of de-noising methods.
+fn improvement_figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
+    for (a, b) in pairs(r) {
+        improvement_figure(r, a, b, out, figs)?;
+    }
+    Ok(())
+}
+
+/// The improvement histograms of `a` over `b`.
+fn improvement_figure(
+    r: &Results,
+    a: &Method,
+    b: &Method,
+    out: &Path,
+    figs: &mut Vec<Figure>,
+) -> Result<()> {
+    let panels = improvement_panels(r, a, b);
     if panels.is_empty() {
         return Ok(());
     }
-    let name = "mc_improvement_fos_vs_wavelet".to_string();
+    let name = format!("mc_improvement_{}_vs_{}", stem(&a.label), stem(&b.label));
     let title = format!(
-        "Monte Carlo: paired improvement of {} over {} ({n_runs} runs)",
-        fos.label, wdn.label
+        "Monte Carlo: paired improvement of {} over {} ({} runs)",
+        a.label,
+        b.label,
+        r.run_ids.len()
     );
-    let fig = HistFigure {
+    let fig = RowFigure {
         title: title.clone(),
         panels,
     };
@@ -452,6 +558,31 @@ mod tests {
         let a: BTreeMap<i64, f64> = [(0, 50.0), (1, 30.0), (3, 10.0)].into();
         let b: BTreeMap<i64, f64> = [(0, 100.0), (1, 20.0), (2, 5.0)].into();
         assert_eq!(paired_improvement(&a, &b), vec![50.0, -50.0]);
+    }
+
+    #[test]
+    fn bins_follow_the_spread_and_leave_outliers_out() {
+        // 200 values evenly over [−5, 5] and one run at 400 %: the old full-range bins
+        // put nearly everything in one bin; Freedman–Diaconis over the robust range
+        // gives 2·IQR·n^(−1/3) = 2·5·201^(−1/3) ≈ 1.71 wide bins over [−5, 5], so 6.
+        let mut v: Vec<f64> = (0..200).map(|i| -5.0 + 10.0 * i as f64 / 199.0).collect();
+        v.push(400.0);
+        let (lo, hi, n) = bins(&v);
+        assert!(lo > -5.3 && lo < -5.0 && hi > 5.0 && hi < 5.3, "{lo} {hi}");
+        assert_eq!(n, 6);
+        let (counts, outside) = histogram(&v, (lo, hi, n));
+        assert_eq!(outside, 1);
+        assert_eq!(counts.iter().sum::<usize>(), 200);
+        // Spread-following: ten times the spread, the same bin count, ten times the width.
+        let w: Vec<f64> = v[..200].iter().map(|x| 10.0 * x).collect();
+        let (lo10, hi10, n10) = bins(&w);
+        assert_eq!(n10, bins(&v[..200]).2);
+        assert!(((hi10 - lo10) / (hi - lo) - 10.0).abs() < 0.1);
+        // No spread: Sturges over the (padded) range, every value counted.
+        let (a, b, k) = bins(&[2.0; 10]);
+        assert!(a < 2.0 && b > 2.0 && k == 5);
+        assert_eq!(histogram(&[2.0; 10], (a, b, k)).0.iter().sum::<usize>(), 10);
+        assert_eq!(bins(&[]).2, 5);
     }
 
     #[test]

@@ -124,9 +124,89 @@ fn spectrum_series(
             .freq_hz
             .iter()
             .zip(&p.density)
+            .filter(|(f, _)| **f > 0.0)
             .map(|(&f, &d)| (f, db(d)))
             .collect(),
     })
+}
+
+/// The spectra of every method's output on one axis of the series run, then the
+/// reference's (empty when no method has a usable signal).
+fn axis_series(
+    r: &Results,
+    sig: &crate::io::Table,
+    run: i64,
+    axis: Axis,
+    fs: f64,
+) -> Result<Vec<Series>> {
+    let mut series = Vec::new();
+    for m in &r.methods {
+        let rows = sorted_by(sig, "t_s", select(sig, &m.label, &[("run", run)]));
+        let x: Vec<f64> = values(sig, axis.column(), &rows);
+        if x.len() < 64 || x.iter().any(|v| !v.is_finite()) {
+            continue;
+        }
+        series.push(spectrum_series(&x, fs, m.label.clone(), m.color, 2)?);
+    }
+    if series.is_empty() {
+        return Ok(series);
+    }
+    // The reference has no noise, so its PSD mostly sits far below: draw it last as a
+    // thin black line to show where the motion energy is.
+    let refx: Vec<f64> = r
+        .reference_column(axis.column())?
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .collect();
+    if refx.len() >= 64 {
+        series.push(spectrum_series(
+            &refx,
+            fs,
+            "reference".into(),
+            style::REFERENCE,
+            1,
+        )?);
+    }
+    Ok(series)
+}
+
+/// The PSD figure of one axis from its spectra.
+fn axis_figure(series: Vec<Series>, axis: Axis, run: i64, fs: f64) -> LineFigure {
+    let unit = if axis.is_gyro() {
+        "(rad/s)²/Hz"
+    } else {
+        "(m/s²)²/Hz"
+    };
+    // Limit the y range to the methods' spectra (plus 10 dB), so a reference far below
+    // the noise floor does not squash them.
+    let methods_db = series
+        .iter()
+        .filter(|s| s.label != "reference")
+        .flat_map(|s| s.points.iter().map(|p| p.1));
+    let (lo, hi) = style::range(methods_db, 0.05);
+    // The lowest bin above 0 Hz (a log axis cannot show 0 Hz).
+    let f_min = series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.0))
+        .fold(f64::INFINITY, f64::min)
+        .min(fs / 4.0);
+    LineFigure {
+        title: format!("Power spectral density, {} (run {run})", axis_title(axis)),
+        panels: vec![(
+            LinePanel {
+                caption: "Welch: Hann window, 50 % overlap, one-sided; log frequency axis".into(),
+                x_desc: "frequency (Hz)".into(),
+                y_desc: format!("PSD (dB re 1 {unit})"),
+                series,
+                x_range: Some((f_min, fs / 2.0)),
+                log_x: true,
+                y_range: Some((lo - 10.0, hi)),
+                ..Default::default()
+            },
+            1,
+        )],
+        size: style::SIZE,
+    }
 }
 
 /// One PSD figure per axis: reference and every method of the series run.
@@ -136,64 +216,13 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
     };
     let fs = 1.0 / (t_ref[1] - t_ref[0]);
     for axis in Axis::ALL {
-        let unit = if axis.is_gyro() {
-            "(rad/s)²/Hz"
-        } else {
-            "(m/s²)²/Hz"
-        };
-        let mut series = Vec::new();
-        for m in &r.methods {
-            let rows = sorted_by(sig, "t_s", select(sig, &m.label, &[("run", run)]));
-            let x: Vec<f64> = values(sig, axis.column(), &rows);
-            if x.len() < 64 || x.iter().any(|v| !v.is_finite()) {
-                continue;
-            }
-            series.push(spectrum_series(&x, fs, m.label.clone(), m.color, 2)?);
-        }
+        let series = axis_series(r, sig, run, axis, fs)?;
         if series.is_empty() {
             continue;
         }
-        // The reference has no noise, so its PSD mostly sits far below: draw it last as a
-        // thin black line to show where the motion energy is.
-        let refx: Vec<f64> = r
-            .reference_column(axis.column())?
-            .into_iter()
-            .filter(|v| v.is_finite())
-            .collect();
-        if refx.len() >= 64 {
-            series.push(spectrum_series(
-                &refx,
-                fs,
-                "reference".into(),
-                style::REFERENCE,
-                1,
-            )?);
-        }
-        // Limit the y range to the methods' spectra (plus 10 dB), so a reference far below
-        // the noise floor does not squash them.
-        let methods_db = series
-            .iter()
-            .filter(|s| s.label != "reference")
-            .flat_map(|s| s.points.iter().map(|p| p.1));
-        let (lo, hi) = style::range(methods_db, 0.05);
+        let fig = axis_figure(series, axis, run, fs);
+        let title = fig.title.clone();
         let name = format!("psd_{}", axis.name());
-        let title = format!("Power spectral density, {} (run {run})", axis_title(axis));
-        let fig = LineFigure {
-            title: title.clone(),
-            panels: vec![(
-                LinePanel {
-                    caption: "Welch: Hann window, 50 % overlap, one-sided".into(),
-                    x_desc: "frequency (Hz)".into(),
-                    y_desc: format!("PSD (dB re 1 {unit})"),
-                    series,
-                    x_range: Some((0.0, fs / 2.0)),
-                    y_range: Some((lo - 10.0, hi)),
-                    ..Default::default()
-                },
-                1,
-            )],
-            size: style::SIZE,
-        };
         figs.push(Figure::rendered(&fig, out, name, title, Section::Psd)?);
     }
     Ok(())

@@ -8,6 +8,7 @@ use std::path::Path;
 use super::data::Method;
 use super::montecarlo::BoxStats;
 use super::style::{self, LineFigure, LinePanel, Series};
+use crate::engine::registry::MAX_HORIZ;
 use crate::error::Result;
 use crate::io::Column;
 use crate::io::atomic::write_string;
@@ -60,22 +61,11 @@ fn plan_view(ev: &Evaluation) -> LineFigure {
         band: false,
         points: track,
     });
-    LineFigure {
-        title: format!("{}: track and outages", ev.name),
-        panels: vec![(
-            LinePanel {
-                caption: "RTK fixes, east/north of the first epoch".into(),
-                x_desc: "east (m)".into(),
-                y_desc: "north (m)".into(),
-                series,
-                equal_aspect: true,
-                legend_upper_left: true,
-                ..Default::default()
-            },
-            1,
-        )],
-        size: (1000, 800),
-    }
+    style::plan_figure(
+        format!("{}: track and outages", ev.name),
+        "RTK fixes, east/north of the first epoch".into(),
+        series,
+    )
 }
 
 fn error_series(ev: &Evaluation, ms: &[Method], outage: i64) -> Vec<Series> {
@@ -117,7 +107,6 @@ fn outage_errors(ev: &Evaluation, ms: &[Method]) -> LineFigure {
                     x_desc: "time since outage start (s)".into(),
                     y_desc: "horizontal error (m)".into(),
                     series: error_series(ev, ms, i as i64),
-                    legend_upper_left: true,
                     ..Default::default()
                 },
                 1,
@@ -134,10 +123,9 @@ fn outage_errors(ev: &Evaluation, ms: &[Method]) -> LineFigure {
 
 /// Per-method boxes over every outage, drawn as outlines (x = method index).
 fn boxes(ev: &Evaluation, ms: &[Method]) -> LineFigure {
-    let (Some(Column::Str(m)), Some(Column::F64(v))) = (
-        ev.outages.column("method"),
-        ev.outages.column("max_horiz_err_m"),
-    ) else {
+    let (Some(Column::Str(m)), Some(Column::F64(v))) =
+        (ev.outages.column("method"), ev.outages.column(MAX_HORIZ))
+    else {
         return LineFigure {
             title: String::new(),
             panels: vec![],
@@ -153,29 +141,7 @@ fn boxes(ev: &Evaluation, ms: &[Method]) -> LineFigure {
         let Some(b) = BoxStats::of(&vals) else {
             continue;
         };
-        let x = k as f64 + 1.0;
-        let (l, r) = (x - 0.3, x + 0.3);
-        let outline = vec![(l, b.q1), (l, b.q3), (r, b.q3), (r, b.q1), (l, b.q1)];
-        series.push(Series {
-            label: format!("{} (n = {})", meth.label, vals.len()),
-            color: meth.color,
-            width: 2,
-            band: false,
-            points: outline,
-        });
-        for seg in [
-            vec![(l, b.median), (r, b.median)],
-            vec![(x, b.q3), (x, b.whisker_hi)],
-            vec![(x, b.q1), (x, b.whisker_lo)],
-        ] {
-            series.push(Series {
-                label: String::new(),
-                color: meth.color,
-                width: 2,
-                band: false,
-                points: seg,
-            });
-        }
+        series.extend(box_series(meth, k as f64 + 1.0, vals.len(), &b));
     }
     LineFigure {
         title: format!("{}: max horizontal error per outage", ev.name),
@@ -188,13 +154,39 @@ fn boxes(ev: &Evaluation, ms: &[Method]) -> LineFigure {
                 y_desc: "max horizontal error (m)".into(),
                 series,
                 x_range: Some((0.3, ms.len() as f64 + 0.7)),
-                legend_upper_left: true,
                 ..Default::default()
             },
             1,
         )],
         size: (900, 600),
     }
+}
+
+/// One method's box as outline series, as the line plotter has no box primitive.
+fn box_series(meth: &Method, x: f64, n: usize, b: &BoxStats) -> Vec<Series> {
+    let (l, r) = (x - 0.3, x + 0.3);
+    let outline = vec![(l, b.q1), (l, b.q3), (r, b.q3), (r, b.q1), (l, b.q1)];
+    let mut series = vec![Series {
+        label: format!("{} (n = {n})", meth.label),
+        color: meth.color,
+        width: 2,
+        band: false,
+        points: outline,
+    }];
+    for seg in [
+        vec![(l, b.median), (r, b.median)],
+        vec![(x, b.q3), (x, b.whisker_hi)],
+        vec![(x, b.q1), (x, b.whisker_lo)],
+    ] {
+        series.push(Series {
+            label: String::new(),
+            color: meth.color,
+            width: 2,
+            band: false,
+            points: seg,
+        });
+    }
+    series
 }
 
 /// Write the figures (PNG + SVG) and `report.md` of an evaluation into `out/report/`.

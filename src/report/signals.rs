@@ -7,6 +7,7 @@ use super::style::{self, LineFigure, LinePanel, Series, Span};
 use super::{Figure, Section, axis_title};
 use crate::axis::Axis;
 use crate::error::Result;
+use crate::io::Table;
 
 /// Plot unit and factor from SI: gyros in °/s (as read on a data sheet), accelerometers in m/s².
 pub fn display_unit(axis: Axis) -> (&'static str, f64) {
@@ -51,112 +52,140 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
     // Short enough that single samples of the noisy signals stay apart at this width.
     let zoom_len = (duration / 12.0).clamp(1.0, 5.0);
     for axis in Axis::ALL {
-        let (unit, k) = display_unit(axis);
+        let (_, k) = display_unit(axis);
         let ref_v: Vec<f64> = r
             .reference_column(axis.column())?
             .iter()
             .map(|v| v * k)
             .collect();
         let zoom = zoom_window(&t_ref, &ref_v, zoom_len);
-        let mut whole = Vec::new();
-        let mut zoomed = Vec::new();
-        for m in &r.methods {
-            let rows = sorted_by(sig, "t_s", select(sig, &m.label, &[("run", run)]));
-            let t = values(sig, "t_s", &rows);
-            let v = values(sig, axis.column(), &rows);
-            if t.is_empty() || v.is_empty() {
-                continue;
-            }
-            let pts: Vec<(f64, f64)> = t.iter().zip(&v).map(|(&a, &b)| (a, b * k)).collect();
-            let z: Vec<(f64, f64)> = pts
-                .iter()
-                .copied()
-                .filter(|p| p.0 >= zoom.0 && p.0 <= zoom.1)
-                .collect();
-            whole.push(Series {
-                label: m.label.clone(),
-                color: m.color,
-                width: 1,
-                band: true,
-                points: pts,
-            });
-            zoomed.push(Series {
-                label: String::new(),
-                color: m.color,
-                width: 2,
-                band: false,
-                points: style::envelope(&z, 900),
-            });
-        }
+        let (mut whole, mut zoomed) = method_series(r, sig, run, axis, zoom);
         if whole.is_empty() {
             continue;
         }
-        let rpts: Vec<(f64, f64)> = t_ref
-            .iter()
-            .zip(&ref_v)
-            .filter(|p| p.1.is_finite())
-            .map(|(&a, &b)| (a, b))
-            .collect();
-        let rz: Vec<(f64, f64)> = rpts
-            .iter()
-            .copied()
-            .filter(|p| p.0 >= zoom.0 && p.0 <= zoom.1)
-            .collect();
+        let (ref_whole, ref_zoomed) = reference_series(&t_ref, &ref_v, zoom);
+        whole.push(ref_whole);
+        zoomed.push(ref_zoomed);
+        let fig = signal_figure(axis, run, zoom, whole, zoomed);
+        let (name, title) = (format!("signals_{}", axis.name()), fig.title.clone());
+        figs.push(Figure::rendered(&fig, out, name, title, Section::Signals)?);
+    }
+    Ok(())
+}
+
+/// Each method's `axis` signal of `run` in display units: the whole run (drawn as a band
+/// where dense) and the zoom window's thinned stretch.
+fn method_series(
+    r: &Results,
+    sig: &Table,
+    run: i64,
+    axis: Axis,
+    zoom: (f64, f64),
+) -> (Vec<Series>, Vec<Series>) {
+    let (_, k) = display_unit(axis);
+    let mut whole = Vec::new();
+    let mut zoomed = Vec::new();
+    for m in style::raw_first(&r.methods) {
+        let rows = sorted_by(sig, "t_s", select(sig, &m.label, &[("run", run)]));
+        let t = values(sig, "t_s", &rows);
+        let v = values(sig, axis.column(), &rows);
+        if t.is_empty() || v.is_empty() {
+            continue;
+        }
+        let pts: Vec<(f64, f64)> = t.iter().zip(&v).map(|(&a, &b)| (a, b * k)).collect();
+        let z = inside(&pts, zoom);
         whole.push(Series {
+            label: m.label.clone(),
+            color: m.color,
+            width: 1,
+            band: true,
+            points: pts,
+        });
+        zoomed.push(Series {
+            label: String::new(),
+            color: m.color,
+            width: if m.kind == "raw" { style::RAW_WIDTH } else { 2 },
+            band: false,
+            points: style::envelope(&z, 900),
+        });
+    }
+    (whole, zoomed)
+}
+
+/// The points of `pts` with x inside `zoom`.
+fn inside(pts: &[(f64, f64)], zoom: (f64, f64)) -> Vec<(f64, f64)> {
+    pts.iter()
+        .copied()
+        .filter(|p| p.0 >= zoom.0 && p.0 <= zoom.1)
+        .collect()
+}
+
+/// The reference over the whole run (thinned) and in the zoom window.
+fn reference_series(t_ref: &[f64], ref_v: &[f64], zoom: (f64, f64)) -> (Series, Series) {
+    let rpts: Vec<(f64, f64)> = t_ref
+        .iter()
+        .zip(ref_v)
+        .filter(|p| p.1.is_finite())
+        .map(|(&a, &b)| (a, b))
+        .collect();
+    let rz = inside(&rpts, zoom);
+    (
+        Series {
             label: "reference".into(),
             color: style::REFERENCE,
             width: 1,
             band: false,
             points: style::envelope(&rpts, 900),
-        });
-        zoomed.push(Series {
+        },
+        Series {
             label: String::new(),
             color: style::REFERENCE,
             width: 2,
             band: false,
             points: rz,
-        });
-        let name = format!("signals_{}", axis.name());
-        let title = format!(
-            "{}: reference and de-noised signals (run {run})",
-            axis_title(axis)
-        );
-        let y_desc = format!("{} ({unit})", axis_title(axis));
-        let fig = LineFigure {
-            title: title.clone(),
-            panels: vec![
-                (
-                    LinePanel {
-                        caption: "whole run (shaded: zoomed window)".into(),
-                        x_desc: "time (s)".into(),
-                        y_desc: y_desc.clone(),
-                        series: whole,
-                        spans: vec![Span {
-                            x: zoom,
-                            color: style::REFERENCE,
-                            label: String::new(),
-                        }],
-                        ..Default::default()
-                    },
-                    1,
-                ),
-                (
-                    LinePanel {
-                        caption: format!("zoom {:.1}–{:.1} s", zoom.0, zoom.1),
-                        x_desc: "time (s)".into(),
-                        y_desc,
-                        series: zoomed,
-                        x_range: Some(zoom),
-                        ..Default::default()
-                    },
-                    1,
-                ),
-            ],
-            size: (1000, 800),
-        };
-        figs.push(Figure::rendered(&fig, out, name, title, Section::Signals)?);
+        },
+    )
+}
+
+/// The two-panel figure of one axis: whole run with the zoom window shaded, then the zoom.
+fn signal_figure(
+    axis: Axis,
+    run: i64,
+    zoom: (f64, f64),
+    whole: Vec<Series>,
+    zoomed: Vec<Series>,
+) -> LineFigure {
+    let (unit, _) = display_unit(axis);
+    let title = format!(
+        "{}: reference and de-noised signals (run {run})",
+        axis_title(axis)
+    );
+    let y_desc = format!("{} ({unit})", axis_title(axis));
+    let top = LinePanel {
+        caption: "whole run (shaded: zoomed window)".into(),
+        x_desc: "time (s)".into(),
+        y_desc: y_desc.clone(),
+        series: whole,
+        spans: vec![Span {
+            x: zoom,
+            color: style::REFERENCE,
+            label: String::new(),
+        }],
+        ..Default::default()
+    };
+    let bottom = LinePanel {
+        caption: format!("zoom {:.1}–{:.1} s", zoom.0, zoom.1),
+        x_desc: "time (s)".into(),
+        y_desc,
+        series: zoomed,
+        x_range: Some(zoom),
+        ..Default::default()
+    };
+    LineFigure {
+        title,
+        panels: vec![(top, 1), (bottom, 1)],
+        size: (1000, 800),
     }
-    Ok(())
 }
 
 #[cfg(test)]

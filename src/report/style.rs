@@ -5,6 +5,8 @@ use std::path::Path;
 use std::sync::OnceLock;
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::ValueFormatter;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::data::Method;
@@ -29,6 +31,16 @@ pub const REFERENCE: RGBColor = RGBColor(0, 0, 0);
 
 /// Colour of the first `raw` (NSY) method: a light grey so de-noised signals stand out on top.
 const RAW: RGBColor = RGBColor(160, 160, 160);
+
+/// Line width of raw (NSY) curves in zooms and plan views, drawn under the others: where a
+/// de-noised curve or the reference covers it, it still shows as a grey edge on each side.
+pub const RAW_WIDTH: u32 = 6;
+
+/// Draw raw (NSY) methods first, under the rest, keeping the order otherwise.
+pub fn raw_first(methods: &[Method]) -> Vec<&Method> {
+    let (raw, rest): (Vec<&Method>, Vec<&Method>) = methods.iter().partition(|m| m.kind == "raw");
+    raw.into_iter().chain(rest).collect()
+}
 
 /// Colours of the other methods (the "tab10" palette without grey), in order of appearance.
 const PALETTE: [RGBColor; 8] = [
@@ -80,7 +92,7 @@ fn register_font() -> Result<()> {
     if ok {
         Ok(())
     } else {
-        Err(Error::Input(
+        Err(Error::Internal(
             "the bundled font DejaVuSans.ttf could not be loaded".into(),
         ))
     }
@@ -272,8 +284,8 @@ pub struct LinePanel {
     pub y_range: Option<(f64, f64)>,
     /// Same metres per pixel on both axes (plan views).
     pub equal_aspect: bool,
-    /// Where the legend goes.
-    pub legend_upper_left: bool,
+    /// Logarithmic x axis (spectra); x ≤ 0 is left out.
+    pub log_x: bool,
 }
 
 /// Pixels reserved outside the plotting rectangle of a panel (label areas and margins).
@@ -284,11 +296,16 @@ const CAPTION_H: u32 = 30;
 
 impl LinePanel {
     fn ranges(&self, w: u32, h: u32) -> ((f64, f64), (f64, f64)) {
+        // A log axis has no place for x ≤ 0 (the PSD's 0 Hz bin).
         let xs = self
             .series
             .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.0));
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .filter(|x| !self.log_x || *x > 0.0);
         let mut xr = self.x_range.unwrap_or_else(|| range(xs, 0.0));
+        if self.log_x && xr.0 <= 0.0 {
+            xr.0 = xr.1 * 1e-3;
+        }
         let ys = self.series.iter().flat_map(|s| {
             s.points
                 .iter()
@@ -316,96 +333,229 @@ impl LinePanel {
         (xr, yr)
     }
 
-    /// Draw the panel into `area`.
+    /// The legend lines of the labelled spans and series, in drawing order.
+    fn legend_entries(&self) -> Vec<LegendEntry> {
+        let spans = self.spans.iter().map(|s| LegendEntry {
+            label: s.label.clone(),
+            color: s.color,
+            mark: LegendMark::Patch,
+        });
+        let lines = self.series.iter().map(|s| LegendEntry {
+            label: s.label.clone(),
+            color: s.color,
+            mark: LegendMark::Line(s.width.clamp(3, 6)),
+        });
+        spans.chain(lines).filter(|e| !e.label.is_empty()).collect()
+    }
+
+    /// Draw the panel into `area`: the chart, and right of it (off the data) its legend.
     pub fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> DrawResult
     where
         DB::ErrorType: 'static,
     {
-        let (w, h) = area.dim_in_pixel();
-        let ((x0, x1), (y0, y1)) = self.ranges(w, h);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&self.caption, caption_font())
+        let w = legend_width(area, &self.legend_entries())?;
+        self.draw_beside(area, w)
+    }
+
+    /// Draw the panel with a legend column `legend_w` px wide (panels of one figure share
+    /// it, so their x axes line up).
+    fn draw_beside<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        legend_w: u32,
+    ) -> DrawResult
+    where
+        DB::ErrorType: 'static,
+    {
+        let entries = self.legend_entries();
+        let (chart_area, legend_area) = split_legend(area, legend_w);
+        let (w, h) = chart_area.dim_in_pixel();
+        let (xr, yr) = self.ranges(w, h);
+        let mut b = ChartBuilder::on(&chart_area);
+        b.caption(&self.caption, caption_font())
             .margin(MARGIN)
             .x_label_area_size(X_LABEL_AREA)
-            .y_label_area_size(Y_LABEL_AREA)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
-            .x_desc(self.x_desc.as_str())
+            .y_label_area_size(Y_LABEL_AREA);
+        if self.log_x {
+            self.draw_chart(
+                b.build_cartesian_2d((xr.0..xr.1).log_scale(), yr.0..yr.1)?,
+                xr,
+                yr,
+            )?;
+        } else {
+            self.draw_chart(b.build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?, xr, yr)?;
+        }
+        if let Some(la) = legend_area {
+            draw_legend(&la, &entries, LEGEND_TOP)?;
+        }
+        Ok(())
+    }
+
+    /// Mesh, spans and lines on a chart whose x axis is linear or logarithmic.
+    fn draw_chart<DB, X>(
+        &self,
+        mut chart: ChartContext<'_, DB, Cartesian2d<X, RangedCoordf64>>,
+        (x0, x1): (f64, f64),
+        (y0, y1): (f64, f64),
+    ) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+        X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    {
+        let log_label = |v: &f64| {
+            let s = format!("{v:.3}");
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        };
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(self.x_desc.as_str())
             .y_desc(self.y_desc.as_str())
             .axis_desc_style(label_font())
             .label_style(tick_font())
             .max_light_lines(1)
             .light_line_style(RGBColor(240, 240, 240))
             .bold_line_style(RGBColor(215, 215, 215))
-            .x_labels(10)
-            .y_labels(8)
-            .draw()?;
-        let mut any_label = false;
+            .y_labels(8);
+        if self.log_x {
+            // Few labels on a log axis (its light lines mark 2…9 of each decade), shortest form.
+            mesh.x_labels(5).x_label_formatter(&log_label);
+        } else {
+            mesh.x_labels(10);
+        }
+        mesh.draw()?;
         for s in &self.spans {
-            let c = s.color;
-            let ann = chart.draw_series(std::iter::once(Rectangle::new(
+            chart.draw_series(std::iter::once(Rectangle::new(
                 [(s.x.0.max(x0), y0), (s.x.1.min(x1), y1)],
-                c.mix(0.15).filled(),
+                s.color.mix(0.15).filled(),
             )))?;
-            if !s.label.is_empty() {
-                any_label = true;
-                ann.label(s.label.as_str()).legend(move |(x, y)| {
-                    Rectangle::new([(x, y - 6), (x + 20, y + 6)], c.mix(0.3).filled())
-                });
-            }
         }
         let (columns, rows) = chart.plotting_area().dim_in_pixel();
         let (columns, rows) = (columns.max(1) as usize, rows.max(1));
         for s in &self.series {
-            let style = s.color.stroke_width(s.width);
             let pts: Vec<(f64, f64)> = s
                 .points
                 .iter()
                 .copied()
                 .filter(|p| p.0.is_finite() && p.1.is_finite() && p.0 >= x0 && p.0 <= x1)
                 .collect();
-            let ann = if s.band && pts.len() > columns {
-                // Two pixels per bucket: a ragged one-pixel edge costs PNG bytes without
-                // showing more. Each bucket is at least 1.5 px tall so a smooth series stays
-                // visible as a line.
-                let (mut upper, mut lower) = band(&pts, columns / 2);
+            if s.band && pts.len() > columns {
                 let min_h = 1.5 * (y1 - y0) / rows as f64;
-                for (u, l) in upper.iter_mut().zip(lower.iter_mut()) {
-                    let gap = min_h - (u.1 - l.1);
-                    if gap > 0.0 {
-                        u.1 += 0.5 * gap;
-                        l.1 -= 0.5 * gap;
-                    }
-                }
-                upper.extend(lower.iter().rev());
-                chart.draw_series(std::iter::once(Polygon::new(upper, s.color.filled())))?
+                let outline = band_outline(&pts, columns, min_h);
+                chart.draw_series(std::iter::once(Polygon::new(outline, s.color.filled())))?;
             } else {
-                chart.draw_series(LineSeries::new(pts, style))?
-            };
-            if !s.label.is_empty() {
-                any_label = true;
-                let c = s.color;
-                ann.label(s.label.as_str()).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
-                });
+                chart.draw_series(LineSeries::new(pts, s.color.stroke_width(s.width)))?;
             }
-        }
-        if any_label {
-            chart
-                .configure_series_labels()
-                .position(if self.legend_upper_left {
-                    SeriesLabelPosition::UpperLeft
-                } else {
-                    SeriesLabelPosition::UpperRight
-                })
-                .label_font(tick_font())
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(120, 120, 120))
-                .draw()?;
         }
         Ok(())
     }
+}
+
+/// The closed outline of a dense series' band: two pixels per bucket (a ragged one-pixel
+/// edge costs PNG bytes without showing more), each bucket at least `min_h` tall so a
+/// smooth series stays visible as a line.
+fn band_outline(pts: &[(f64, f64)], columns: usize, min_h: f64) -> Vec<(f64, f64)> {
+    let (mut upper, mut lower) = band(pts, columns / 2);
+    for (u, l) in upper.iter_mut().zip(lower.iter_mut()) {
+        let gap = min_h - (u.1 - l.1);
+        if gap > 0.0 {
+            u.1 += 0.5 * gap;
+            l.1 -= 0.5 * gap;
+        }
+    }
+    upper.extend(lower.iter().rev());
+    upper
+}
+
+/// How a legend line shows its item.
+#[derive(Debug, Clone, Copy)]
+pub enum LegendMark {
+    /// A line of this width, px.
+    Line(u32),
+    /// A translucent patch (shaded spans).
+    Patch,
+    /// No mark: a note.
+    Note,
+}
+
+/// One line of a legend.
+#[derive(Debug, Clone)]
+pub struct LegendEntry {
+    /// Text.
+    pub label: String,
+    /// Colour of the mark.
+    pub color: RGBColor,
+    /// The mark.
+    pub mark: LegendMark,
+}
+
+/// Sample length of a legend mark and the gap to its text, px.
+const LEGEND_MARK: i32 = 22;
+const LEGEND_GAP: i32 = 6;
+/// Height of one legend line, px.
+const LEGEND_ROW: i32 = 19;
+/// Top of the first legend line in its column: level with the top of the plotting area.
+pub const LEGEND_TOP: i32 = (MARGIN + CAPTION_H) as i32;
+
+/// Width of a legend column for `entries` right of a chart in `area`: enough for the
+/// longest label, at most a third of the width; 0 when there is nothing to list.
+pub fn legend_width<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[LegendEntry],
+) -> std::result::Result<u32, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    if entries.is_empty() {
+        return Ok(0);
+    }
+    let mut text_w = 0;
+    for e in entries {
+        text_w = text_w.max(area.estimate_text_size(&e.label, &tick_font())?.0);
+    }
+    let (w, _) = area.dim_in_pixel();
+    Ok((text_w + (LEGEND_MARK + LEGEND_GAP) as u32 + MARGIN).min(w / 3))
+}
+
+/// `area` less a legend column of `legend_w` px at its right, and that column (if any).
+/// A legend beside the chart never covers a curve, wherever the data lie.
+pub fn split_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    legend_w: u32,
+) -> (DrawingArea<DB, Shift>, Option<DrawingArea<DB, Shift>>) {
+    if legend_w == 0 {
+        return (area.clone(), None);
+    }
+    let (w, _) = area.dim_in_pixel();
+    let (chart, legend) = area.split_horizontally(w.saturating_sub(legend_w) as i32);
+    (chart, Some(legend))
+}
+
+/// Draw `entries` one per line in `area`, the first `top` px below its top edge.
+pub fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[LegendEntry],
+    top: i32,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    for (i, e) in entries.iter().enumerate() {
+        let y = top + i as i32 * LEGEND_ROW;
+        let mid = y + LEGEND_ROW / 2 - 2;
+        match e.mark {
+            LegendMark::Line(w) => area.draw(&PathElement::new(
+                vec![(0, mid), (LEGEND_MARK, mid)],
+                e.color.stroke_width(w),
+            ))?,
+            LegendMark::Patch => area.draw(&Rectangle::new(
+                [(0, mid - 6), (LEGEND_MARK, mid + 6)],
+                e.color.mix(0.3).filled(),
+            ))?,
+            LegendMark::Note => {}
+        }
+        area.draw_text(&e.label, &tick_font(), (LEGEND_MARK + LEGEND_GAP, y))?;
+    }
+    Ok(())
 }
 
 /// A titled figure of panels stacked vertically, with relative heights.
@@ -431,18 +581,41 @@ impl Plot for LineFigure {
         let body = root.titled(&self.title, title_font())?;
         let total: u32 = self.panels.iter().map(|p| p.1).sum::<u32>().max(1);
         let (_, h) = body.dim_in_pixel();
+        let mut legend_w = 0;
+        for (panel, _) in &self.panels {
+            legend_w = legend_w.max(legend_width(&body, &panel.legend_entries())?);
+        }
         let mut rest = body;
         for (i, (panel, weight)) in self.panels.iter().enumerate() {
             if i + 1 == self.panels.len() {
-                panel.draw(&rest)?;
+                panel.draw_beside(&rest, legend_w)?;
             } else {
                 let px = (h as u64 * *weight as u64 / total as u64) as i32;
                 let (top, bottom) = rest.split_vertically(px);
-                panel.draw(&top)?;
+                panel.draw_beside(&top, legend_w)?;
                 rest = bottom;
             }
         }
         Ok(())
+    }
+}
+
+/// A plan view: one east/north panel in metres at equal scale.
+pub fn plan_figure(title: String, caption: String, series: Vec<Series>) -> LineFigure {
+    LineFigure {
+        title,
+        panels: vec![(
+            LinePanel {
+                caption,
+                x_desc: "east (m)".into(),
+                y_desc: "north (m)".into(),
+                series,
+                equal_aspect: true,
+                ..Default::default()
+            },
+            1,
+        )],
+        size: (1000, 800),
     }
 }
 

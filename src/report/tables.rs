@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 
 use super::data::Results;
 use super::style::num;
+use crate::engine::registry::{IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HORIZ, MEAN_HORIZ};
 use crate::io::{Column, Table};
 
 /// A row of the paper's table: (label, kind, max m, mean m, improvement max %, mean %).
@@ -107,10 +108,10 @@ pub fn rows(r: &Results) -> Vec<Row> {
                     let p = PAPER_TABLE3[i];
                     (p.2, p.3, p.4, p.5)
                 }),
-                max: stat(s, &m.label, "max_horiz_err_m"),
-                mean: stat(s, &m.label, "mean_horiz_err_m"),
-                imp_max: stat(s, &m.label, "improvement_max_horiz_pct"),
-                imp_mean: stat(s, &m.label, "improvement_mean_horiz_pct"),
+                max: stat(s, &m.label, MAX_HORIZ),
+                mean: stat(s, &m.label, MEAN_HORIZ),
+                imp_max: stat(s, &m.label, IMP_MAX_HORIZ),
+                imp_mean: stat(s, &m.label, IMP_MEAN_HORIZ),
             }
         })
         .collect()

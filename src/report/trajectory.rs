@@ -3,11 +3,11 @@
 use std::path::Path;
 
 use super::data::{Results, select, sorted_by, values};
-use super::style::{self, LineFigure, LinePanel, Series};
+use super::style::{self, Series};
 use super::{Figure, Section};
 use crate::earth::Earth;
 use crate::error::Result;
-use crate::io::Column;
+use crate::io::{Column, Table};
 
 /// East/north metres of (lat, lon, h) relative to (lat0, lon0, h0), using the curvature radii at
 /// the start point: x_E = Δλ (R_N + h0) cos φ0, x_N = Δφ (R_M + h0) (docs/design.md §9's e_H).
@@ -38,61 +38,11 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
     let to_en = |a: f64, b: f64| east_north(lat0, lon0, h0, a, b);
     let ref_en: Vec<(f64, f64)> = lat.iter().zip(&lon).map(|(&a, &b)| to_en(a, b)).collect();
 
-    let mut series = Vec::new();
-    // Outage windows as thick translucent stretches of the reference, like the paper's Figure 6.
-    if let Some(o) = &r.outages {
-        let mut windows: Vec<(i64, f64, f64)> = Vec::new();
-        if let (Some(Column::I64(idx)), Some(Column::F64(s)), Some(Column::F64(d))) = (
-            o.column("outage"),
-            o.column("start_s"),
-            o.column("duration_s"),
-        ) {
-            for i in 0..idx.len() {
-                if !windows.iter().any(|w| w.0 == idx[i])
-                    && let (Some(s), Some(d)) = (s[i], d[i])
-                {
-                    windows.push((idx[i], s, s + d));
-                }
-            }
-        }
-        windows.sort_by_key(|w| w.0);
-        for (k, (_, a, b)) in windows.iter().enumerate() {
-            let pts: Vec<(f64, f64)> = t
-                .iter()
-                .zip(&ref_en)
-                .filter(|(tt, _)| **tt >= *a && **tt <= *b)
-                .map(|(_, p)| *p)
-                .collect();
-            series.push(Series {
-                label: if k == 0 {
-                    "outage windows (on reference)".into()
-                } else {
-                    String::new()
-                },
-                color: plotters::style::RGBColor(255, 200, 120),
-                width: 9,
-                band: false,
-                points: pts,
-            });
-        }
-    }
-    for m in &r.methods {
-        let rows = sorted_by(err, "t_s", select(err, &m.label, &[("run", run)]));
-        let la = values(err, "lat_rad", &rows);
-        let lo = values(err, "lon_rad", &rows);
-        if la.is_empty() || lo.is_empty() {
-            continue;
-        }
-        let pts: Vec<(f64, f64)> = la.iter().zip(&lo).map(|(&a, &b)| to_en(a, b)).collect();
-        let pts = thin(&pts, 1500);
-        series.push(Series {
-            label: m.label.clone(),
-            color: m.color,
-            width: 2,
-            band: false,
-            points: pts,
-        });
-    }
+    let mut series = match &r.outages {
+        Some(o) => outage_series(o, &t, &ref_en),
+        None => Vec::new(),
+    };
+    series.extend(method_tracks(r, err, run, &to_en));
     series.push(Series {
         label: "reference".into(),
         color: style::REFERENCE,
@@ -108,23 +58,16 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
         points: start_marker(ref_en[0], &ref_en),
     });
     let name = "trajectory".to_string();
-    let title = format!("Horizontal trajectory, free-inertial (run {run})");
-    let fig = LineFigure {
-        title: title.clone(),
-        panels: vec![(
-            LinePanel {
-                caption: "east/north relative to the start".into(),
-                x_desc: "east (m)".into(),
-                y_desc: "north (m)".into(),
-                series,
-                equal_aspect: true,
-                legend_upper_left: true,
-                ..Default::default()
-            },
-            1,
-        )],
-        size: (1000, 800),
+    let how = match r.outage_mode {
+        crate::engine::OutageMode::FreeInertial => "free-inertial",
+        crate::engine::OutageMode::Kf => "INS/GPS filter with GPS outages",
     };
+    let title = format!("Horizontal trajectory, {how} (run {run})");
+    let fig = style::plan_figure(
+        title.clone(),
+        "east/north relative to the start".into(),
+        series,
+    );
     figs.push(Figure::rendered(
         &fig,
         out,
@@ -133,6 +76,77 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
         Section::Trajectory,
     )?);
     Ok(())
+}
+
+/// (outage, start, end) of each outage window in the outage table, in outage order.
+pub(super) fn outage_windows(o: &Table) -> Vec<(i64, f64, f64)> {
+    let mut windows: Vec<(i64, f64, f64)> = Vec::new();
+    if let (Some(Column::I64(idx)), Some(Column::F64(s)), Some(Column::F64(d))) = (
+        o.column("outage"),
+        o.column("start_s"),
+        o.column("duration_s"),
+    ) {
+        for i in 0..idx.len() {
+            if !windows.iter().any(|w| w.0 == idx[i])
+                && let (Some(s), Some(d)) = (s[i], d[i])
+            {
+                windows.push((idx[i], s, s + d));
+            }
+        }
+    }
+    windows.sort_by_key(|w| w.0);
+    windows
+}
+
+/// Outage windows as thick translucent stretches of the reference, like the paper's Figure 6.
+fn outage_series(o: &Table, t: &[f64], ref_en: &[(f64, f64)]) -> Vec<Series> {
+    outage_windows(o)
+        .iter()
+        .enumerate()
+        .map(|(k, (_, a, b))| Series {
+            label: if k == 0 {
+                "outage windows (on reference)".into()
+            } else {
+                String::new()
+            },
+            color: plotters::style::RGBColor(255, 200, 120),
+            width: 9,
+            band: false,
+            points: t
+                .iter()
+                .zip(ref_en)
+                .filter(|(tt, _)| **tt >= *a && **tt <= *b)
+                .map(|(_, p)| *p)
+                .collect(),
+        })
+        .collect()
+}
+
+/// Each method's thinned east/north track of `run`.
+fn method_tracks(
+    r: &Results,
+    err: &Table,
+    run: i64,
+    to_en: &impl Fn(f64, f64) -> (f64, f64),
+) -> Vec<Series> {
+    let mut series = Vec::new();
+    for m in style::raw_first(&r.methods) {
+        let rows = sorted_by(err, "t_s", select(err, &m.label, &[("run", run)]));
+        let la = values(err, "lat_rad", &rows);
+        let lo = values(err, "lon_rad", &rows);
+        if la.is_empty() || lo.is_empty() {
+            continue;
+        }
+        let pts: Vec<(f64, f64)> = la.iter().zip(&lo).map(|(&a, &b)| to_en(a, b)).collect();
+        series.push(Series {
+            label: m.label.clone(),
+            color: m.color,
+            width: if m.kind == "raw" { style::RAW_WIDTH } else { 2 },
+            band: false,
+            points: thin(&pts, 1500),
+        });
+    }
+    series
 }
 
 /// Every k-th point of a smooth path (and its last), keeping at most about `max` points.

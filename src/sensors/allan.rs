@@ -277,6 +277,127 @@ impl AllanSummary {
     }
 }
 
+/// An Allan analysis of one column of a table (what `insbench allan` prints and writes).
+#[derive(Debug, Clone)]
+pub struct AllanAnalysis {
+    /// The column analysed.
+    pub column: String,
+    /// Samples used (rows of the run, trailing empty cells dropped).
+    pub n: usize,
+    /// Sample rate, Hz (given, or from the `t_s` column).
+    pub fs_hz: f64,
+    /// The curve.
+    pub points: Vec<AllanPoint>,
+    /// The read-offs.
+    pub summary: AllanSummary,
+    /// Reasons the read-offs may not mean what their names say.
+    pub warnings: Vec<String>,
+}
+
+/// Analyse `column` of `t` (read from `file`), the rows of `run` when there is a `run`
+/// column, at `rate` Hz or the rate the `t_s` column gives.
+///
+/// Trailing empty cells are dropped: a reference table's last epoch has no IMU sample.
+pub fn analyse_table(
+    t: &crate::io::Table,
+    file: &std::path::Path,
+    column: &str,
+    rate: Option<f64>,
+    run: i64,
+) -> Result<AllanAnalysis> {
+    use crate::io::Column;
+    let mut rows: Vec<usize> = match t.column("run") {
+        Some(Column::I64(r)) => (0..r.len()).filter(|&i| r[i] == run).collect(),
+        Some(Column::F64(r)) => (0..r.len()).filter(|&i| r[i] == Some(run as f64)).collect(),
+        _ => (0..t.n_rows()).collect(),
+    };
+    let all = t.f64_column(column, file)?;
+    while rows.last().is_some_and(|&i| all[i].is_nan()) {
+        rows.pop();
+    }
+    if rows.len() < 2 {
+        return Err(Error::Data {
+            file: file.to_path_buf(),
+            message: format!("fewer than two samples of `{column}` for run {run}"),
+        });
+    }
+    let x: Vec<f64> = rows.iter().map(|&i| all[i]).collect();
+    let fs_hz = match rate {
+        Some(r) => r,
+        None => {
+            let ts = t.f64_column("t_s", file).map_err(|e| Error::Data {
+                file: file.to_path_buf(),
+                message: format!("no --rate given and no time column: {e}"),
+            })?;
+            let (a, b) = (ts[rows[0]], ts[rows[rows.len() - 1]]);
+            (rows.len() - 1) as f64 / (b - a)
+        }
+    };
+    let points = allan_deviation(&x, fs_hz).map_err(|e| Error::Data {
+        file: file.to_path_buf(),
+        message: format!("column `{column}`: {e}"),
+    })?;
+    let summary = summarize(&points);
+    let warnings = warnings(&x, &points, &summary);
+    Ok(AllanAnalysis {
+        column: column.to_string(),
+        n: x.len(),
+        fs_hz,
+        points,
+        summary,
+        warnings,
+    })
+}
+
+/// How far the signal may vary beyond its sample-to-sample noise before it counts as motion.
+const MOTION_RATIO: f64 = 3.0;
+
+/// Why the read-offs of `x` may mislead: motion on the channel, or a record too short.
+///
+/// The read-offs assume a static sensor whose curve falls (white noise), flattens (bias
+/// instability) and rises with slope +½ (rate random walk) (IEEE Std 952 Annex C).
+pub fn warnings(x: &[f64], points: &[AllanPoint], s: &AllanSummary) -> Vec<String> {
+    let mut w = Vec::new();
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let std = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let diff = x.windows(2).map(|p| (p[1] - p[0]).powi(2)).sum::<f64>() / (n - 1.0);
+    let white = (diff / 2.0).sqrt();
+    if std > MOTION_RATIO * white {
+        w.push(format!(
+            "the signal varies {:.0}x more than its sample-to-sample noise: the channel carries \
+             motion (or a large drift); the read-offs assume a static sensor and do not hold",
+            std / white
+        ));
+    }
+    if let (Some(tau), Some(first), Some(last)) =
+        (s.bias_instability_tau_s, points.first(), points.last())
+    {
+        if tau == first.tau_s {
+            w.push(
+                "the deviation is smallest at the shortest tau: no white-noise region, so the \
+                 bias instability is not a read-off"
+                    .into(),
+            );
+        } else if tau == last.tau_s {
+            w.push(format!(
+                "the deviation still falls at the longest tau ({:.3} s): the record is too short \
+                 for a bias-instability read-off (the value is an upper bound) and for RRW",
+                last.tau_s
+            ));
+        }
+    }
+    if let Some(slope) = s.rrw_slope
+        && (slope - 0.5).abs() > 0.25
+    {
+        w.push(format!(
+            "the rising part has slope {slope:.2}, not +0.5: it is not rate random walk \
+             (slope +1 is a rate ramp, e.g. motion)"
+        ));
+    }
+    w
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -351,5 +472,24 @@ mod tests {
                 p.adev
             );
         }
+    }
+
+    #[test]
+    fn a_moving_channel_and_a_short_record_are_flagged() {
+        let fs = 100.0;
+        let noise = |i: usize| ((i as f64 * 12.9898).sin() * 43758.5453).fract() - 0.5;
+        let still: Vec<f64> = (0..20_000).map(noise).collect();
+        let pts = allan_deviation(&still, fs).unwrap();
+        let s = summarize(&pts);
+        let w = warnings(&still, &pts, &s);
+        assert!(!w.iter().any(|m| m.contains("motion")), "{w:?}");
+        // White noise alone never flattens: too short for a bias-instability read-off.
+        assert!(w.iter().any(|m| m.contains("too short")), "{w:?}");
+        let moving: Vec<f64> = (0..20_000)
+            .map(|i| noise(i) + 5.0 * (i as f64 / fs * 0.2).sin())
+            .collect();
+        let pts = allan_deviation(&moving, fs).unwrap();
+        let w = warnings(&moving, &pts, &summarize(&pts));
+        assert!(w.iter().any(|m| m.contains("motion")), "{w:?}");
     }
 }

@@ -557,21 +557,55 @@ impl Search<'_> {
         if cfg.passes > 0 {
             self.checkpoint();
         }
-        let stop = loop {
+        let stop = self.greedy(cfg, &mut groups, &mut taken, fixed);
+        let mut it = Iterative {
+            fixed,
+            start: groups[..fixed].iter().map(Group::n_members).sum(),
+            replacements: 0,
+            dropped: 0,
+        };
+        let mut passes_run = 0;
+        for _ in 0..cfg.passes {
+            if groups.len() == fixed {
+                break;
+            }
+            passes_run += 1;
+            if !self.pass(cfg, &mut groups, &mut taken, &mut it) {
+                break;
+            }
+        }
+        RunOut {
+            groups,
+            stop,
+            replacements: it.replacements,
+            dropped: it.dropped,
+            passes_run,
+        }
+    }
+
+    /// Add the best candidate until a stopping rule fires; returns which one.
+    fn greedy(
+        &mut self,
+        cfg: &RunCfg,
+        groups: &mut Vec<Group>,
+        taken: &mut [bool],
+        fixed: usize,
+    ) -> Stop {
+        loop {
             if groups.len() - fixed >= cfg.max_terms {
-                break Stop::MaxTerms;
+                return Stop::MaxTerms;
             }
             let mse = self.mse(cfg.mean_square);
             if let Some(ratio) = cfg.mse_ratio
                 && mse < ratio * cfg.mean_square
             {
-                break Stop::MseRatio;
+                return Stop::MseRatio;
             }
-            let Some((i, e)) = self.best(&taken) else {
-                break Stop::NoCandidates;
+            let Some((i, e)) = self.best(taken) else {
+                return Stop::NoCandidates;
             };
             if e.q <= NEGLIGIBLE_Q * cfg.mean_square {
-                break Stop::NoCandidates;
+                return Stop::NoCandidates;
             }
             if cfg.white_noise {
                 // Eq. 22 on the residual variance: equal to eq. 22 once the
@@ -580,84 +614,103 @@ impl Search<'_> {
                 let mean = self.residual_mean();
                 let var = (mse - mean * mean).max(0.0);
                 if e.q < 4.0 / cfg.n as f64 * var {
-                    break Stop::WhiteNoise;
+                    return Stop::WhiteNoise;
                 }
             }
             if e.q < cfg.accept_q {
-                break Stop::Acceptance;
+                return Stop::Acceptance;
             }
             groups.push(self.add_pair(i, e));
             taken[i] = true;
-        };
-        let (mut replacements, mut dropped, mut passes_run) = (0, 0, 0);
-        let start: usize = groups[..fixed].iter().map(Group::n_members).sum();
-        for _ in 0..cfg.passes {
-            let free = groups.len() - fixed;
-            if free == 0 {
-                break;
-            }
-            passes_run += 1;
-            let mut changed = false;
-            // Revisit each free pair once: take the first free pair out, refit
-            // the others, and put the best candidate (possibly itself) at the
-            // end. After `free` rotations the original order is restored.
-            for _ in 0..free {
-                if groups.len() <= fixed {
-                    break;
-                }
-                let out = groups.remove(fixed);
-                self.truncate(start);
-                // Re-add the others with their member sets (reordering keeps the
-                // span); a pair that became numerically dependent leaves.
-                let mut kept = Vec::with_capacity(groups.len());
-                for g in groups.drain(fixed..) {
-                    if let Some(e) = self.eval_fixed(g.cand, g.use_cos, g.use_sin) {
-                        kept.push(self.add_pair(g.cand, e));
-                    } else {
-                        taken[g.cand] = false;
-                        dropped += 1;
-                        changed = true;
-                    }
-                }
-                groups.extend(kept);
-                taken[out.cand] = false;
-                // Replacing only when the best candidate's Q beats the removed
-                // pair's Q given the same others makes the MSE non-increasing.
-                let own = self.eval_fixed(out.cand, out.use_cos, out.use_sin);
-                let mut pick = own.map(|e| (out.cand, e));
-                if let Some((i, e)) = self.best(&taken)
-                    && i != out.cand
-                    && e.q > own.map_or(0.0, |o| o.q) * (1.0 + REPLACE_MARGIN)
-                    && e.q > NEGLIGIBLE_Q * cfg.mean_square
-                {
-                    pick = Some((i, e));
-                    replacements += 1;
-                    changed = true;
-                } else if pick.is_none_or(|(_, e)| e.q <= NEGLIGIBLE_Q * cfg.mean_square) {
-                    // The others already explain everything this pair did (e.g. a
-                    // greedy first pick beside a true frequency): like the greedy
-                    // search, never keep a pair that reduces the MSE by rounding only.
-                    pick = None;
-                    dropped += 1;
-                    changed = true;
-                }
-                if let Some((i, e)) = pick {
-                    groups.push(self.add_pair(i, e));
-                    taken[i] = true;
-                }
-            }
-            if !changed {
-                break;
-            }
-        }
-        RunOut {
-            groups,
-            stop,
-            replacements,
-            dropped,
-            passes_run,
         }
     }
+
+    /// One iterative pass: revisit each free pair once. Take the first free pair
+    /// out, refit the others, and put the best candidate (possibly itself) at the
+    /// end; after `free` rotations the original order is restored. Returns whether
+    /// anything changed.
+    fn pass(
+        &mut self,
+        cfg: &RunCfg,
+        groups: &mut Vec<Group>,
+        taken: &mut [bool],
+        it: &mut Iterative,
+    ) -> bool {
+        let fixed = it.fixed;
+        let mut changed = false;
+        for _ in 0..groups.len() - fixed {
+            if groups.len() <= fixed {
+                break;
+            }
+            let out = groups.remove(fixed);
+            self.truncate(it.start);
+            // Re-add the others with their member sets (reordering keeps the
+            // span); a pair that became numerically dependent leaves.
+            let mut kept = Vec::with_capacity(groups.len());
+            for g in groups.drain(fixed..) {
+                if let Some(e) = self.eval_fixed(g.cand, g.use_cos, g.use_sin) {
+                    kept.push(self.add_pair(g.cand, e));
+                } else {
+                    taken[g.cand] = false;
+                    it.dropped += 1;
+                    changed = true;
+                }
+            }
+            groups.extend(kept);
+            taken[out.cand] = false;
+            if let Some((i, e)) = self.replacement(cfg, &out, taken, it, &mut changed) {
+                groups.push(self.add_pair(i, e));
+                taken[i] = true;
+            }
+        }
+        changed
+    }
+
+    /// What takes the removed pair `out`'s place: a better candidate, itself, or nothing.
+    ///
+    /// Replacing only when the best candidate's Q beats the removed pair's Q given
+    /// the same others makes the MSE non-increasing.
+    fn replacement(
+        &mut self,
+        cfg: &RunCfg,
+        out: &Group,
+        taken: &[bool],
+        it: &mut Iterative,
+        changed: &mut bool,
+    ) -> Option<(usize, PairEval)> {
+        let own = self.eval_fixed(out.cand, out.use_cos, out.use_sin);
+        let negligible = NEGLIGIBLE_Q * cfg.mean_square;
+        if let Some((i, e)) = self.best(taken)
+            && i != out.cand
+            && e.q > own.map_or(0.0, |o| o.q) * (1.0 + REPLACE_MARGIN)
+            && e.q > negligible
+        {
+            it.replacements += 1;
+            *changed = true;
+            return Some((i, e));
+        }
+        match own {
+            Some(e) if e.q > negligible => Some((out.cand, e)),
+            // The others already explain everything this pair did (e.g. a greedy
+            // first pick beside a true frequency): like the greedy search, never
+            // keep a pair that reduces the MSE by rounding only.
+            _ => {
+                it.dropped += 1;
+                *changed = true;
+                None
+            }
+        }
+    }
+}
+
+/// Book-keeping of the iterative passes.
+struct Iterative {
+    /// Groups fitted before the search (the constant under `ConstMode::First`), never revisited.
+    fixed: usize,
+    /// Members of those groups: the search is truncated back to this many.
+    start: usize,
+    replacements: usize,
+    dropped: usize,
 }
 
 simd_fn! {

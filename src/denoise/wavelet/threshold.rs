@@ -1,0 +1,131 @@
+//! Threshold rules, thresholding and noise estimates as MATLAB `thselect`,
+//! `wthresh`, `wnoisest` and `wden` compute them (docs/design.md §8).
+
+use serde::Deserialize;
+
+/// Threshold selection rule (MATLAB `thselect` TPTR).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ThresholdRule {
+    /// Stein's Unbiased Risk Estimate (`rigrsure`), the paper's "SURE".
+    #[default]
+    Rigrsure,
+    /// Universal threshold √(2 ln n) (`sqtwolog`).
+    Sqtwolog,
+    /// SURE, switching to the universal threshold at low SNR (`heursure`).
+    Heursure,
+}
+
+/// Soft or hard thresholding (MATLAB `wthresh` SORH).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ThresholdMode {
+    /// sign(x)·max(|x| − t, 0).
+    #[default]
+    Soft,
+    /// x·[|x| > t].
+    Hard,
+}
+
+/// Threshold rescaling by a noise estimate (MATLAB `wden` SCAL).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Rescaling {
+    /// No rescaling: unit noise assumed (the paper's "No Rescaling").
+    #[default]
+    One,
+    /// One noise estimate from the finest level: median(|cD_1|)/0.6745.
+    Sln,
+    /// One noise estimate per level: median(|cD_k|)/0.6745.
+    Mln,
+}
+
+/// Median as MATLAB `median`: mean of the two middle values for even counts.
+fn median(x: &[f64]) -> f64 {
+    let mut v = x.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// Noise estimate median(|x|)/0.6745 (MATLAB `wnoisest`; Donoho & Johnstone 1994).
+pub fn noise_estimate(x: &[f64]) -> f64 {
+    let abs: Vec<f64> = x.iter().map(|v| v.abs()).collect();
+    median(&abs) / 0.6745
+}
+
+/// SURE threshold (`rigrsure`) of x, assuming unit noise.
+///
+/// With w = sort(x²) ascending, risk_k = (n − 2k + Σ_{i≤k} w_i + (n − k)·w_k)/n
+/// (Donoho & Johnstone 1995, JASA 90:1200; MATLAB thselect.m), the threshold is
+/// √w at the first minimum. Evaluated in the same order as MATLAB.
+pub fn sure_threshold(x: &[f64]) -> f64 {
+    let n = x.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let mut sx2: Vec<f64> = x.iter().map(|v| v.abs()).collect();
+    sx2.sort_by(f64::total_cmp);
+    for v in &mut sx2 {
+        *v *= *v;
+    }
+    let nf = n as f64;
+    let mut cum = 0.0;
+    let mut best = 0;
+    let mut best_risk = f64::INFINITY;
+    for (i, &w) in sx2.iter().enumerate() {
+        let k = i + 1;
+        cum += w;
+        let risk = ((nf - 2.0 * k as f64) + (cum + (n - k) as f64 * w)) / nf;
+        if risk < best_risk {
+            best_risk = risk;
+            best = i;
+        }
+    }
+    sx2[best].sqrt()
+}
+
+/// Threshold of x under `rule`, assuming unit noise (MATLAB `thselect`).
+///
+/// `heursure`: with η = (‖x‖² − n)/n and crit = (log2 n)^1.5/√n, the universal
+/// threshold √(2 ln n) when η < crit (low SNR), else min(SURE, universal).
+pub fn thselect(x: &[f64], rule: ThresholdRule) -> f64 {
+    let n = x.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let nf = n as f64;
+    let universal = (2.0 * nf.ln()).sqrt();
+    match rule {
+        ThresholdRule::Rigrsure => sure_threshold(x),
+        ThresholdRule::Sqtwolog => universal,
+        ThresholdRule::Heursure => {
+            let energy: f64 = x.iter().map(|v| v * v).sum();
+            let eta = (energy - nf) / nf;
+            let crit = (nf.ln() / 2f64.ln()).powf(1.5) / nf.sqrt();
+            if eta < crit {
+                universal
+            } else {
+                sure_threshold(x).min(universal)
+            }
+        }
+    }
+}
+
+/// Apply soft or hard thresholding with threshold t in place (MATLAB `wthresh`).
+pub fn wthresh(x: &mut [f64], mode: ThresholdMode, t: f64) {
+    for v in x {
+        let a = v.abs();
+        *v = match mode {
+            ThresholdMode::Soft if a - t > 0.0 => v.signum() * (a - t),
+            ThresholdMode::Hard if a > t => *v,
+            _ => 0.0,
+        };
+    }
+}
