@@ -1,5 +1,6 @@
 //! Monte Carlo throughput on the paper's 120 s scenario (NSY + WDN + FOS):
-//! one run at a time on one thread, and a batch of runs on all threads.
+//! one run at a time on one thread (beside the same scenario with NSY alone, so the
+//! de-noisers' share is a ratio measured in one run), and a batch of runs on all threads.
 
 use std::path::Path;
 
@@ -14,16 +15,24 @@ fn bench(c: &mut Criterion) {
     let scenario = Scenario::load(&path).unwrap();
     let seed = scenario.seed;
     let p = Prepared::new(scenario).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let raw_only = Prepared::new(Scenario::parse(&raw_only(&text), &path).unwrap()).unwrap();
+    assert_eq!(raw_only.methods.len(), 1);
     let mut g = c.benchmark_group("engine_paper_120s");
     g.sample_size(10);
     g.throughput(Throughput::Elements(1));
-    let mut run = 0u64;
-    g.bench_function("one_run_one_thread", |b| {
-        b.iter(|| {
-            run += 1;
-            p.run(seed, run).unwrap()
-        })
-    });
+    for (name, p) in [
+        ("one_run_one_thread", &p),
+        ("one_run_one_thread_raw_only", &raw_only),
+    ] {
+        let mut run = 0u64;
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                run += 1;
+                p.run(seed, run).unwrap()
+            })
+        });
+    }
     let batch = 32u64;
     g.throughput(Throughput::Elements(batch));
     let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
@@ -41,6 +50,15 @@ fn bench(c: &mut Criterion) {
         },
     );
     g.finish();
+}
+
+/// The paper scenario with its first method (NSY, raw) alone: the methods after it,
+/// up to `[evaluation]`, cut out.
+fn raw_only(text: &str) -> String {
+    let second = text.match_indices("[[method]]").nth(1).unwrap().0;
+    let evaluation = text.find("\n[evaluation]").unwrap();
+    assert!(second < evaluation);
+    format!("{}{}", &text[..second], &text[evaluation..])
 }
 
 /// The paper scenario with every de-noiser compensated from the INS's own state.

@@ -365,3 +365,36 @@ fn parquet_files_carry_version_scenario_fingerprint_and_units() {
         }
     }
 }
+
+#[test]
+fn series_written_as_they_are_made_equal_those_built_in_memory() {
+    use insbench::engine::Prepared;
+    use insbench::engine::runner::{SERIES_TABLES, TABLES, table};
+    use insbench::scenario::Scenario;
+    let dir = tempfile::tempdir().unwrap();
+    // Series runs 0 and 3 fall in different chunks of 4; 2 workers.
+    let s = common::small_scenario(dir.path(), 6, 4, common::BASIC_METHODS);
+    let a = dir.path().join("a");
+    run(&s, &opts(&a, 2, Shard::ALL)).unwrap();
+    let scenario = Scenario::load(&s).unwrap();
+    let seed = scenario.seed;
+    let p = Prepared::new(scenario).unwrap();
+    let outputs: Vec<_> = (0..6).map(|r| p.run(seed, r).unwrap()).collect();
+    for which in SERIES_TABLES {
+        let (name, mem) = (TABLES[which], table(&p, seed, &outputs, which));
+        assert!(mem.n_rows() > 0, "{name}: the scenario keeps series");
+        let file = read(&a, name);
+        assert_eq!(file.names, mem.names, "{name}");
+        assert_eq!(file.columns, mem.columns, "{name}");
+    }
+    // The per-method series files were moved into the chunk files.
+    let left: Vec<_> = std::fs::read_dir(a.join("chunks"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| {
+            let part = n.split('.').nth(1).unwrap_or("");
+            part.starts_with('r') && part[1..].starts_with(|c: char| c.is_ascii_digit())
+        })
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+}

@@ -339,3 +339,38 @@ fn road_scenarios_parse_with_the_paper_settings() {
         assert!(vmax > 19.0 && vmax < 21.0, "{}: top speed {vmax}", s.name);
     }
 }
+
+/// Run 0 of the small scenario in `mode`, with its series kept or not.
+fn run_zero(mode: &str, gps: &str, keep: bool) -> insbench::engine::RunOutput {
+    let text = scenario_text(mode, gps);
+    let text = if keep {
+        text
+    } else {
+        text.replace("series_runs = [0]", "series_runs = []")
+    };
+    let scenario = Scenario::parse(&text, Path::new("kf-small.toml")).unwrap();
+    insbench::engine::Prepared::new(scenario)
+        .unwrap()
+        .run(11, 0)
+        .unwrap()
+}
+
+#[test]
+fn metrics_taken_epoch_by_epoch_equal_those_of_the_stored_series() {
+    use insbench::engine::metrics::NavMetrics;
+    for (mode, gps) in [("kf", "[gps]\nrate_hz = 1.0"), ("free_inertial", "")] {
+        let kept = run_zero(mode, gps, true);
+        let unkept = run_zero(mode, gps, false);
+        for (k, u) in kept.methods.iter().zip(&unkept.methods) {
+            let s = k.series.as_ref().expect("run 0 is a series run");
+            assert!(u.series.is_none());
+            assert_eq!(k.whole, NavMetrics::of(&s.errors), "{mode}: whole run");
+            assert_eq!(k.whole, u.whole, "{mode}: kept and unkept runs differ");
+            assert_eq!(k.outages.len(), 1);
+            assert_eq!(k.outages[0], NavMetrics::of(&s.outage_errors[0]), "{mode}");
+            assert_eq!(k.outages, u.outages, "{mode}: outage metrics");
+            // 30 s at 50 Hz: the window's epochs k0..=k1.
+            assert_eq!(s.outage_errors[0].len(), 30 * 50 + 1, "{mode}");
+        }
+    }
+}

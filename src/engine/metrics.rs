@@ -71,17 +71,35 @@ pub struct SeriesStats {
 impl SeriesStats {
     /// Statistics of `|x|`; zeros for an empty series.
     pub fn of(x: impl IntoIterator<Item = f64>) -> Self {
-        let mut s = SeriesStats::default();
-        let mut n = 0usize;
-        for v in x {
-            let a = v.abs();
-            s.max = s.max.max(a);
-            s.mean += a;
-            s.last = a;
-            n += 1;
-        }
-        if n > 0 {
-            s.mean /= n as f64;
+        let mut acc = StatsAccumulator::default();
+        x.into_iter().for_each(|v| acc.push(v));
+        acc.finish()
+    }
+}
+
+/// [`SeriesStats`] built epoch by epoch, so a run's metrics need no stored series.
+/// The sum runs in epoch order, as over a stored series: the same bits.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StatsAccumulator {
+    s: SeriesStats,
+    n: usize,
+}
+
+impl StatsAccumulator {
+    /// Take in the next value.
+    pub fn push(&mut self, v: f64) {
+        let a = v.abs();
+        self.s.max = self.s.max.max(a);
+        self.s.mean += a;
+        self.s.last = a;
+        self.n += 1;
+    }
+
+    /// The statistics of everything pushed; zeros when nothing was.
+    pub fn finish(self) -> SeriesStats {
+        let mut s = self.s;
+        if self.n > 0 {
+            s.mean /= self.n as f64;
         }
         s
     }
@@ -109,14 +127,44 @@ pub struct NavMetrics {
 impl NavMetrics {
     /// Metrics of an error series.
     pub fn of(errors: &[EpochError]) -> Self {
+        let mut acc = NavAccumulator::default();
+        errors.iter().for_each(|e| acc.push(e));
+        acc.finish()
+    }
+}
+
+/// [`NavMetrics`] built epoch by epoch (one [`StatsAccumulator`] per error component).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NavAccumulator([StatsAccumulator; 7]);
+
+impl NavAccumulator {
+    /// Take in the next epoch's errors.
+    pub fn push(&mut self, e: &EpochError) {
+        let v = [
+            e.horiz_m,
+            e.vert_m,
+            e.vel_mps,
+            e.att_rad,
+            e.roll_rad,
+            e.pitch_rad,
+            e.heading_rad,
+        ];
+        for (a, v) in self.0.iter_mut().zip(v) {
+            a.push(v);
+        }
+    }
+
+    /// The metrics of every epoch pushed.
+    pub fn finish(self) -> NavMetrics {
+        let [horiz, vert, vel, att, roll, pitch, heading] = self.0.map(StatsAccumulator::finish);
         NavMetrics {
-            horiz: SeriesStats::of(errors.iter().map(|e| e.horiz_m)),
-            vert: SeriesStats::of(errors.iter().map(|e| e.vert_m)),
-            vel: SeriesStats::of(errors.iter().map(|e| e.vel_mps)),
-            att: SeriesStats::of(errors.iter().map(|e| e.att_rad)),
-            roll: SeriesStats::of(errors.iter().map(|e| e.roll_rad)),
-            pitch: SeriesStats::of(errors.iter().map(|e| e.pitch_rad)),
-            heading: SeriesStats::of(errors.iter().map(|e| e.heading_rad)),
+            horiz,
+            vert,
+            vel,
+            att,
+            roll,
+            pitch,
+            heading,
         }
     }
 }

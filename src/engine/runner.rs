@@ -9,7 +9,9 @@ use crate::axis::Axis;
 use crate::denoise::{AxisMethods, Compensate, NavFrame, SegmentReport, compensate};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
-use crate::engine::metrics::{EpochError, NavMetrics, epoch_error, improvement_pct, rmse};
+use crate::engine::metrics::{
+    EpochError, NavAccumulator, NavMetrics, epoch_error, improvement_pct, rmse,
+};
 use crate::engine::registry::RUN_METRICS;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
@@ -92,6 +94,11 @@ impl Prepared {
         })
     }
 
+    /// The sampling interval, s.
+    pub fn dt(&self) -> f64 {
+        1.0 / self.scenario.sample_rate_hz
+    }
+
     /// Whether per-epoch series are kept for `run`.
     pub fn keeps_series(&self, run: u64) -> bool {
         self.scenario.evaluation.series_runs.contains(&run)
@@ -134,8 +141,19 @@ impl Prepared {
         }
     }
 
-    /// Do run `run` with master seed `seed`.
+    /// Do run `run` with master seed `seed`; a kept run's series stay in its output.
     pub fn run(&self, seed: u64, run: u64) -> Result<RunOutput> {
+        self.run_streaming(seed, run, None)
+    }
+
+    /// [`Prepared::run`], handing a kept run's series of each method to `sink` as soon as
+    /// the method is done (and not keeping it), so at most one method's series is held.
+    pub fn run_streaming(
+        &self,
+        seed: u64,
+        run: u64,
+        mut sink: Option<&mut SeriesSink>,
+    ) -> Result<RunOutput> {
         let reference = self.reference_for(run)?;
         let reference = reference.as_ref();
         let noisy = sensors::corrupt(&self.model, &reference.imu, seed, run);
@@ -147,11 +165,16 @@ impl Prepared {
             run,
             keep: self.keeps_series(run),
         };
-        let methods = self
-            .methods
-            .iter()
-            .map(|m| self.method_run(m, &noisy, &ctx))
-            .collect::<Result<Vec<_>>>()?;
+        let mut methods = Vec::with_capacity(self.methods.len());
+        for (mi, m) in self.methods.iter().enumerate() {
+            let mut r = self.method_run(m, &noisy, &ctx)?;
+            if let Some(sink) = sink.as_deref_mut()
+                && let Some(s) = r.series.take()
+            {
+                sink(mi, s)?;
+            }
+            methods.push(r);
+        }
         Ok(RunOutput { run, methods })
     }
 
@@ -170,7 +193,7 @@ impl Prepared {
             None => self.free_inertial(ctx, &imu, solved.as_deref()),
             Some((cfg, fixes)) => self.filtered(ctx, cfg, fixes, &imu),
         };
-        let whole = NavMetrics::of(&nav.errors);
+        let whole = nav.whole;
         let series = ctx.keep.then_some(Series {
             positions: nav.positions,
             errors: nav.errors,
@@ -220,29 +243,23 @@ impl Prepared {
     ) -> Navigated {
         let (reference, keep) = (ctx.reference, ctx.keep);
         // Positions come from the same mechanization pass, for kept runs only.
-        let mut positions = Vec::new();
-        let errors = match solved {
-            Some(states) => self.errors_of(reference, states, keep.then_some(&mut positions)),
-            None => self.errors(
-                reference,
-                &reference.states[0],
-                imu,
-                0,
-                keep.then_some(&mut positions),
-            ),
-        };
-        let mut nav = Navigated::new(errors, positions, None);
+        let mut whole = Trace::new(keep, keep, imu.len() + 1);
+        match solved {
+            Some(states) => {
+                for (k, s) in states.iter().enumerate() {
+                    whole.push(epoch_error(&self.earth, &reference.states[k], s), s);
+                }
+            }
+            None => self.trace(reference, &reference.states[0], imu, 0, &mut whole),
+        }
+        let mut nav = Navigated::new(whole, None);
         for &(k0, k1) in &self.outages {
-            let e = self.errors(
-                reference,
-                &reference.states[k0],
-                &imu.slice(k0..k1),
-                k0,
-                None,
-            );
-            nav.outages.push(NavMetrics::of(&e));
+            let mut window = Trace::new(keep, false, k1 - k0 + 1);
+            let init = &reference.states[k0];
+            self.trace(reference, init, &imu.slice(k0..k1), k0, &mut window);
+            nav.outages.push(window.acc.finish());
             if keep {
-                nav.outage_series.push(e);
+                nav.outage_series.push(window.errors);
             }
         }
         nav
@@ -256,70 +273,45 @@ impl Prepared {
         fixes: &[kf::GpsFix],
         imu: &ImuSeries,
     ) -> Navigated {
-        let (errors, positions, stats) = self.aided(ctx, cfg, fixes, imu);
-        let mut nav = Navigated::new(errors, positions, Some(stats));
-        for &(k0, k1) in &self.outages {
-            let e = &nav.errors[k0..=k1];
-            nav.outages.push(NavMetrics::of(e));
-            if ctx.keep {
-                nav.outage_series.push(e.to_vec());
+        let (whole, outages, stats) = self.aided(ctx, cfg, fixes, imu);
+        let mut nav = Navigated::new(whole, Some(stats));
+        nav.outages = outages.into_iter().map(NavAccumulator::finish).collect();
+        if ctx.keep {
+            for &(k0, k1) in &self.outages {
+                nav.outage_series.push(nav.errors[k0..=k1].to_vec());
             }
         }
         nav
     }
 
-    /// Mechanize `imu` from `init` (reference epoch `k0`) and compare every epoch with the reference.
-    /// Positions (lat, lon, h) of every epoch are appended to `positions` when given.
-    fn errors(
+    /// Mechanize `imu` from `init` (reference epoch `k0`) and compare every epoch with
+    /// the reference, into `out`.
+    fn trace(
         &self,
         reference: &Reference,
         init: &NavState,
         imu: &ImuSeries,
         k0: usize,
-        mut positions: Option<&mut Vec<(f64, f64, f64)>>,
-    ) -> Vec<EpochError> {
-        let mut out = Vec::with_capacity(imu.len() + 1);
+        out: &mut Trace,
+    ) {
         nav::mechanize_each(&self.earth, init, imu, |k, s| {
-            out.push(epoch_error(&self.earth, &reference.states[k0 + k], s));
-            if let Some(p) = positions.as_deref_mut() {
-                p.push((s.lat_rad, s.lon_rad, s.h_m));
-            }
+            out.push(epoch_error(&self.earth, &reference.states[k0 + k], s), s);
         });
-        out
     }
 
-    /// Errors of an already mechanized solution (one state per epoch from epoch 0).
-    fn errors_of(
-        &self,
-        reference: &Reference,
-        states: &[NavState],
-        mut positions: Option<&mut Vec<(f64, f64, f64)>>,
-    ) -> Vec<EpochError> {
-        states
-            .iter()
-            .enumerate()
-            .map(|(k, s)| {
-                if let Some(p) = positions.as_deref_mut() {
-                    p.push((s.lat_rad, s.lon_rad, s.h_m));
-                }
-                epoch_error(&self.earth, &reference.states[k], s)
-            })
-            .collect()
-    }
-
-    /// Run `imu` through the closed-loop INS/GPS filter with GPS withheld in
-    /// the outage windows; errors at every epoch, positions if kept.
+    /// Run `imu` through the closed-loop INS/GPS filter with GPS withheld in the outage
+    /// windows: the whole run's trace, each window's metrics (epochs k0..=k1), the
+    /// filter's statistics.
     fn aided(
         &self,
         ctx: &RunContext,
         cfg: &kf::GpsConfig,
         fixes: &[kf::GpsFix],
         imu: &ImuSeries,
-    ) -> (Vec<EpochError>, Vec<(f64, f64, f64)>, KfStats) {
-        let n = imu.len();
+    ) -> (Trace, Vec<NavAccumulator>, KfStats) {
         let reference = ctx.reference;
-        let mut errors = Vec::with_capacity(n + 1);
-        let mut positions = Vec::with_capacity(if ctx.keep { n + 1 } else { 0 });
+        let mut whole = Trace::new(ctx.keep, ctx.keep, imu.len() + 1);
+        let mut windows = vec![NavAccumulator::default(); self.outages.len()];
         let mut end_sigma = vec![0.0; self.outages.len()];
         let inputs = kf::AidedRun {
             earth: &self.earth,
@@ -333,24 +325,63 @@ impl Prepared {
             run: ctx.run,
         };
         let summary = kf::run(&inputs, |e| {
-            errors.push(epoch_error(&self.earth, &reference.states[e.k], e.state));
-            if ctx.keep {
-                positions.push((e.state.lat_rad, e.state.lon_rad, e.state.h_m));
-            }
-            for (i, &(_, k1)) in self.outages.iter().enumerate() {
+            let err = epoch_error(&self.earth, &reference.states[e.k], e.state);
+            for (i, &(k0, k1)) in self.outages.iter().enumerate() {
+                if (k0..=k1).contains(&e.k) {
+                    windows[i].push(&err);
+                }
                 if e.k == k1 {
                     end_sigma[i] = (e.p[(0, 0)] + e.p[(1, 1)]).sqrt();
                 }
             }
+            whole.push(err, e.state);
         });
         let stats = KfStats {
             mean_nis: summary.mean_nis,
             updates: summary.updates,
             outage_end_horiz_sigma_m: end_sigma,
         };
-        (errors, positions, stats)
+        (whole, windows, stats)
     }
 }
+
+/// One trajectory's errors taken epoch by epoch: its metrics always; its error and
+/// position series only when asked (kept runs), so other runs hold no per-epoch data.
+struct Trace {
+    acc: NavAccumulator,
+    errors: Vec<EpochError>,
+    positions: Vec<(f64, f64, f64)>,
+    keep_errors: bool,
+    keep_positions: bool,
+}
+
+impl Trace {
+    /// An empty trace of about `epochs` epochs.
+    fn new(keep_errors: bool, keep_positions: bool, epochs: usize) -> Trace {
+        let cap = |keep: bool| if keep { epochs } else { 0 };
+        Trace {
+            acc: NavAccumulator::default(),
+            errors: Vec::with_capacity(cap(keep_errors)),
+            positions: Vec::with_capacity(cap(keep_positions)),
+            keep_errors,
+            keep_positions,
+        }
+    }
+
+    /// Take in one epoch: its errors and the estimated state they came from.
+    fn push(&mut self, e: EpochError, s: &NavState) {
+        self.acc.push(&e);
+        if self.keep_errors {
+            self.errors.push(e);
+        }
+        if self.keep_positions {
+            self.positions.push((s.lat_rad, s.lon_rad, s.h_m));
+        }
+    }
+}
+
+/// Takes the series of method `mi` of a kept run (see [`Prepared::run_streaming`]).
+pub type SeriesSink<'a> = dyn FnMut(usize, Series) -> Result<()> + Send + 'a;
 
 /// What every method of one run shares.
 struct RunContext<'a> {
@@ -431,8 +462,10 @@ pub struct Series {
 /// compensation mechanized on the way.
 type Denoised = (ImuSeries, Vec<Vec<SegmentReport>>, Option<Vec<NavState>>);
 
-/// One method's navigation errors in one run: whole run, outage windows, positions.
+/// One method's navigation errors in one run: whole-run and outage metrics; the series
+/// (whole run, positions, outage windows) for kept runs only.
 struct Navigated {
+    whole: NavMetrics,
     errors: Vec<EpochError>,
     positions: Vec<(f64, f64, f64)>,
     outages: Vec<NavMetrics>,
@@ -441,14 +474,11 @@ struct Navigated {
 }
 
 impl Navigated {
-    fn new(
-        errors: Vec<EpochError>,
-        positions: Vec<(f64, f64, f64)>,
-        kf: Option<KfStats>,
-    ) -> Navigated {
+    fn new(whole: Trace, kf: Option<KfStats>) -> Navigated {
         Navigated {
-            errors,
-            positions,
+            whole: whole.acc.finish(),
+            errors: whole.errors,
+            positions: whole.positions,
             outages: Vec::new(),
             outage_series: Vec::new(),
             kf,
@@ -503,10 +533,16 @@ pub const TABLES: [&str; 6] = [
     "signals",
 ];
 
+/// Index in [`TABLES`] of the FOS terms.
+const FOS_TERMS: usize = 2;
 /// Index in [`TABLES`] of the per-epoch errors of the series runs.
 const ERRORS: usize = 3;
+/// Index in [`TABLES`] of the per-epoch errors inside the outage windows of the series runs.
+const OUTAGE_ERRORS: usize = 4;
 /// Index in [`TABLES`] of the de-noised signals of the series runs.
 const SIGNALS: usize = 5;
+/// Indices in [`TABLES`] of the tables made from the kept runs' per-epoch series.
+pub const SERIES_TABLES: [usize; 3] = [ERRORS, OUTAGE_ERRORS, SIGNALS];
 
 /// Rows per piece when a per-epoch series is written to a chunk file (chunk files are
 /// read back whole by the merge, so their row groups do not reach the final files).
@@ -518,7 +554,7 @@ fn method_runs<'a>(
     seed: u64,
     outputs: &'a [RunOutput],
 ) -> impl Iterator<Item = RowCtx<'a>> {
-    let dt = 1.0 / p.scenario.sample_rate_hz;
+    let dt = p.dt();
     outputs.iter().flat_map(move |out| {
         let base = p.baseline.map(|b| &out.methods[b]);
         out.methods.iter().enumerate().map(move |(mi, m)| RowCtx {
@@ -541,18 +577,20 @@ pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Ta
         match (which, &c.m.series) {
             (0, _) => runs_row(&mut t, &c),
             (1, _) => outage_rows(&mut t, &c),
-            (2, _) => fos_term_rows(&mut t, &c),
-            (ERRORS, Some(s)) => error_rows(&mut t, s, &c, 0..s.errors.len()),
-            (4, Some(s)) => outage_error_rows(&mut t, s, &c),
-            (SIGNALS, Some(s)) => signal_rows(&mut t, s, &c, 0..s.signals.len()),
+            (FOS_TERMS, _) => fos_term_rows(&mut t, &c),
+            (ERRORS, Some(s)) => error_rows(&mut t, s, &c.series(), 0..s.errors.len()),
+            (OUTAGE_ERRORS, Some(s)) => outage_error_rows(&mut t, s, &c.series()),
+            (SIGNALS, Some(s)) => signal_rows(&mut t, s, &c.series(), 0..s.signals.len()),
             _ => {}
         }
     }
     t.finish()
 }
 
-/// [`table`] handed to `emit` in pieces of at most [`WRITE_SLICE_ROWS`] per-epoch rows
-/// per method run, so a long series run is never held as one table.
+/// [`table`] handed to `emit` in pieces: the FOS terms one method run at a time, the
+/// per-epoch series in at most [`WRITE_SLICE_ROWS`] rows of one method run, so neither a
+/// chunk's terms (tens of thousands of rows per run on a long road run) nor a long series
+/// run is ever held as one table.
 pub fn table_slices(
     p: &Prepared,
     seed: u64,
@@ -560,28 +598,66 @@ pub fn table_slices(
     which: usize,
     mut emit: impl FnMut(Table) -> Result<()>,
 ) -> Result<()> {
-    if which != ERRORS && which != SIGNALS {
+    if which == FOS_TERMS {
+        for c in method_runs(p, seed, outputs).filter(|c| !c.m.fos_terms.is_empty()) {
+            let mut t = TableBuilder::default();
+            fos_term_rows(&mut t, &c);
+            emit(t.finish())?;
+        }
+        return Ok(());
+    }
+    if !SERIES_TABLES.contains(&which) {
         return emit(table(p, seed, outputs, which));
     }
     for c in method_runs(p, seed, outputs) {
-        let Some(s) = &c.m.series else { continue };
-        let n = if which == ERRORS {
-            s.errors.len()
-        } else {
-            s.signals.len()
-        };
-        for a in (0..n).step_by(WRITE_SLICE_ROWS) {
-            let rows = a..(a + WRITE_SLICE_ROWS).min(n);
-            let mut t = TableBuilder::default();
-            if which == ERRORS {
-                error_rows(&mut t, s, &c, rows);
-            } else {
-                signal_rows(&mut t, s, &c, rows);
-            }
-            emit(t.finish())?;
+        if let Some(s) = &c.m.series {
+            series_slices(s, &c.series(), which, &mut emit)?;
         }
     }
     Ok(())
+}
+
+/// The rows of table `which` (one of [`SERIES_TABLES`]) of one method's series, handed
+/// to `emit` in pieces of at most [`WRITE_SLICE_ROWS`] per-epoch rows (the outage
+/// windows, short, in one piece).
+pub fn series_slices(
+    s: &Series,
+    c: &SeriesCtx,
+    which: usize,
+    mut emit: impl FnMut(Table) -> Result<()>,
+) -> Result<()> {
+    if which == OUTAGE_ERRORS {
+        let mut t = TableBuilder::default();
+        outage_error_rows(&mut t, s, c);
+        return emit(t.finish());
+    }
+    let n = if which == ERRORS {
+        s.errors.len()
+    } else {
+        s.signals.len()
+    };
+    for a in (0..n).step_by(WRITE_SLICE_ROWS) {
+        let rows = a..(a + WRITE_SLICE_ROWS).min(n);
+        let mut t = TableBuilder::default();
+        if which == ERRORS {
+            error_rows(&mut t, s, c, rows);
+        } else {
+            signal_rows(&mut t, s, c, rows);
+        }
+        emit(t.finish())?;
+    }
+    Ok(())
+}
+
+/// What the per-epoch rows of one method's series need besides the series.
+#[derive(Clone, Copy)]
+pub struct SeriesCtx<'a> {
+    /// The scenario's prepared state (method labels, outage windows).
+    pub p: &'a Prepared,
+    /// Run index.
+    pub run: u64,
+    /// Method index in scenario order.
+    pub mi: usize,
 }
 
 /// What the rows of one method in one run share.
@@ -597,6 +673,17 @@ struct RowCtx<'a> {
 }
 
 /// One row of `runs.parquet`: the method's metrics from the registry and their improvements.
+impl RowCtx<'_> {
+    /// The context of this method run's series rows.
+    fn series(&self) -> SeriesCtx<'_> {
+        SeriesCtx {
+            p: self.p,
+            run: self.run,
+            mi: self.mi,
+        }
+    }
+}
+
 fn runs_row(r: &mut TableBuilder, c: &RowCtx) {
     let RowCtx {
         p,
@@ -707,8 +794,9 @@ fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx) {
 }
 
 /// Epochs `rows` of the navigation errors and positions of one kept method run.
-fn error_rows(errors: &mut TableBuilder, s: &Series, c: &RowCtx, rows: Range<usize>) {
-    let RowCtx { p, run, mi, dt, .. } = *c;
+fn error_rows(errors: &mut TableBuilder, s: &Series, c: &SeriesCtx, rows: Range<usize>) {
+    let SeriesCtx { p, run, mi } = *c;
+    let dt = p.dt();
     let label = &p.methods[mi].label;
     let (e, pos) = (&s.errors[rows.clone()], &s.positions[rows.clone()]);
     for (k, (e, pos)) in (rows.start..).zip(e.iter().zip(pos)) {
@@ -731,8 +819,9 @@ fn error_rows(errors: &mut TableBuilder, s: &Series, c: &RowCtx, rows: Range<usi
 }
 
 /// The per-epoch errors inside each outage window of one kept method run.
-fn outage_error_rows(outage_errors: &mut TableBuilder, s: &Series, c: &RowCtx) {
-    let RowCtx { p, run, mi, dt, .. } = *c;
+fn outage_error_rows(outage_errors: &mut TableBuilder, s: &Series, c: &SeriesCtx) {
+    let SeriesCtx { p, run, mi } = *c;
+    let dt = p.dt();
     let label = &p.methods[mi].label;
     for (oi, series) in s.outage_errors.iter().enumerate() {
         let k0 = p.outages[oi].0;
@@ -750,8 +839,8 @@ fn outage_error_rows(outage_errors: &mut TableBuilder, s: &Series, c: &RowCtx) {
 }
 
 /// Samples `rows` of the de-noised IMU of one kept method run.
-fn signal_rows(signals: &mut TableBuilder, s: &Series, c: &RowCtx, rows: Range<usize>) {
-    let RowCtx { p, run, mi, .. } = *c;
+fn signal_rows(signals: &mut TableBuilder, s: &Series, c: &SeriesCtx, rows: Range<usize>) {
+    let SeriesCtx { p, run, mi } = *c;
     let label = &p.methods[mi].label;
     for k in rows {
         let t = &mut *signals;

@@ -19,7 +19,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::runner::{Prepared, TABLES, table_slices};
+use super::runner::{
+    Prepared, SERIES_TABLES, Series, SeriesCtx, TABLES, series_slices, table_slices,
+};
 use super::summary;
 use crate::error::{Error, Result};
 use crate::io::atomic::write_string;
@@ -231,6 +233,46 @@ fn chunk_file(out: &Path, j: usize, table: &str) -> PathBuf {
     chunk_dir(out).join(format!("c{j:05}.{table}.parquet"))
 }
 
+/// One method's series of one kept run, written as soon as the method is done and
+/// moved into the chunk file when the chunk is (so no run holds all its series).
+fn series_file(out: &Path, j: usize, run: u64, mi: usize, table: &str) -> PathBuf {
+    chunk_dir(out).join(format!("c{j:05}.r{run}.m{mi}.{table}.parquet"))
+}
+
+/// Write the series tables of method `mi` of kept run `run` (chunk `j`) to their files.
+fn write_series(
+    prepared: &Prepared,
+    out: &Path,
+    (j, run): (usize, u64),
+    mi: usize,
+    s: &Series,
+    meta: &[(String, String)],
+) -> Result<()> {
+    let c = SeriesCtx {
+        p: prepared,
+        run,
+        mi,
+    };
+    for which in SERIES_TABLES {
+        let path = series_file(out, j, run, mi, TABLES[which]);
+        let mut writer: Option<TableWriter> = None;
+        series_slices(s, &c, which, |t| {
+            if t.n_rows() == 0 {
+                return Ok(());
+            }
+            let w = match writer.as_mut() {
+                Some(w) => w,
+                None => writer.insert(TableWriter::create(&path, t.schema(), meta)?),
+            };
+            w.write(&t)
+        })?;
+        if let Some(w) = writer {
+            w.finish()?;
+        }
+    }
+    Ok(())
+}
+
 fn chunk_marker(out: &Path, j: usize) -> PathBuf {
     chunk_dir(out).join(format!("c{j:05}.done"))
 }
@@ -334,9 +376,13 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
 
 /// Write reference.parquet; the table is dropped before the runs start.
 fn write_reference(prepared: &Prepared, manifest: &Manifest, out: &Path) -> Result<()> {
-    let mut reference = crate::io::reference::reference_table(&prepared.reference);
-    reference.metadata = manifest.metadata();
-    reference.write_parquet(&out.join("reference.parquet"))
+    // One batch in one write, as a table would be written: the bytes do not depend on
+    // how it is built (pieces would cut the pages differently).
+    let batch = crate::io::reference::reference_batch(&prepared.reference)?;
+    let path = out.join("reference.parquet");
+    let mut w = TableWriter::create(&path, batch.schema(), &manifest.metadata())?;
+    w.write_batch(&batch)?;
+    w.finish()
 }
 
 /// `--fresh`: remove what an earlier experiment left in `out`.
@@ -466,20 +512,10 @@ fn compute_chunks(
         .map_err(|e| Error::Internal(format!("cannot start worker threads: {e}")))?;
     for (&j, kept) in pending.iter().zip(&kept) {
         let missing: Vec<u64> = chunks[j][kept.len()..].to_vec();
-        let outputs = pool.install(|| {
-            missing
-                .par_iter()
-                .map(|&r| {
-                    let o = prepared.run(seed, r);
-                    bar.inc(1);
-                    o
-                })
-                .collect::<Result<Vec<_>>>()
-        })?;
-        for (which, name) in TABLES.iter().enumerate() {
-            let path = chunk_file(out, j, name);
-            let before = kept_prefix(&path, kept)?;
-            write_chunk_table(prepared, seed, &outputs, which, &path, manifest, before)?;
+        let outputs =
+            pool.install(|| compute_runs(prepared, &missing, (out, j), seed, manifest, &bar))?;
+        for which in 0..TABLES.len() {
+            write_chunk_table(prepared, seed, &outputs, which, (out, j), manifest, kept)?;
         }
         write_string(&chunk_marker(out, j), "")?;
         let p = chunk_partial(out, j);
@@ -491,17 +527,43 @@ fn compute_chunks(
     Ok((todo, total))
 }
 
-/// Write one result table of a chunk, slice by slice. Tables without rows (no FOS
-/// method, no series run in this chunk) are not written.
+/// The runs `missing` of chunk `j`, in parallel; each kept run's series are written to
+/// their files method by method as they are made (see [`series_file`]).
+fn compute_runs(
+    prepared: &Prepared,
+    missing: &[u64],
+    (out, j): (&Path, usize),
+    seed: u64,
+    manifest: &Manifest,
+    bar: &ProgressBar,
+) -> Result<Vec<super::RunOutput>> {
+    let meta = manifest.metadata();
+    missing
+        .par_iter()
+        .map(|&r| {
+            let mut sink =
+                |mi: usize, s: Series| write_series(prepared, out, (j, r), mi, &s, &meta);
+            let o = prepared.run_streaming(seed, r, Some(&mut sink));
+            bar.inc(1);
+            o
+        })
+        .collect()
+}
+
+/// Write result table `which` of chunk `j`, slice by slice, after the rows of the runs
+/// it kept from before an extension. Tables without rows (no FOS method, no series run
+/// in this chunk) are not written.
 fn write_chunk_table(
     prepared: &Prepared,
     seed: u64,
     outputs: &[super::RunOutput],
     which: usize,
-    path: &Path,
+    (out, j): (&Path, usize),
     manifest: &Manifest,
-    before: Option<Table>,
+    kept: &[u64],
 ) -> Result<()> {
+    let path = &chunk_file(out, j, TABLES[which]);
+    let before = kept_prefix(path, kept)?;
     let meta = manifest.metadata();
     let mut writer: Option<TableWriter> = None;
     let kept = before.into_iter().map(Ok);
@@ -519,10 +581,37 @@ fn write_chunk_table(
         emit(t?)?;
     }
     table_slices(prepared, seed, outputs, which, &mut emit)?;
+    if SERIES_TABLES.contains(&which) {
+        append_series(prepared, outputs, which, (out, j), &mut emit)?;
+    }
     match writer {
         Some(w) => w.finish(),
         None => Ok(()),
     }
+}
+
+/// Move the series files of table `which` of this chunk's runs (run, then method order)
+/// into the chunk table through `emit`, 64 Ki rows at a time.
+fn append_series(
+    prepared: &Prepared,
+    outputs: &[super::RunOutput],
+    which: usize,
+    (out, j): (&Path, usize),
+    emit: &mut impl FnMut(Table) -> Result<()>,
+) -> Result<()> {
+    for o in outputs {
+        for mi in 0..prepared.methods.len() {
+            let f = series_file(out, j, o.run, mi, TABLES[which]);
+            if !f.exists() {
+                continue;
+            }
+            for b in crate::io::table::read_parquet_batches(&f)? {
+                emit(Table::from_record_batch(&b?)?)?;
+            }
+            std::fs::remove_file(&f).map_err(|e| Error::io(&f, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// The rows of the kept runs in a chunk file (a prefix: rows are in run order), so an

@@ -1,6 +1,12 @@
 //! The reference trajectory and IMU series as tables with SI column names.
 
+use std::sync::Arc;
+
+use arrow_array::{ArrayRef, Float64Array, RecordBatch};
+use arrow_schema::{DataType, Field, Schema};
+
 use crate::axis::Axis;
+use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
 use crate::io::{Column, Table};
 use crate::motion::Reference;
@@ -25,29 +31,47 @@ pub const REFERENCE_COLUMNS: [&str; 16] = [
     "acc_z_mps2",
 ];
 
-/// One row per epoch; the IMU columns of row k are the sample over [t_k, t_k+1]
-/// and are null in the last row.
-pub fn reference_table(r: &Reference) -> Table {
-    let n = r.states.len();
-    let mut t = Table::new();
-    t.push_f64("t_s", r.t_s.clone());
-    t.push_f64("lat_rad", r.states.iter().map(|s| s.lat_rad).collect());
-    t.push_f64("lon_rad", r.states.iter().map(|s| s.lon_rad).collect());
-    t.push_f64("h_m", r.states.iter().map(|s| s.h_m).collect());
-    for i in 0..3 {
-        let name = ["v_e_mps", "v_n_mps", "v_u_mps"][i];
-        t.push_f64(name, r.states.iter().map(|s| s.vel_enu[i]).collect());
+/// The cells of column `REFERENCE_COLUMNS[c]`, one per epoch; the IMU columns of row k
+/// are the sample over [t_k, t_k+1] and are null in the last row.
+fn column_cells(r: &Reference, c: usize) -> Vec<Option<f64>> {
+    let states = r.states.iter();
+    match c {
+        0 => r.t_s.iter().map(|&t| Some(t)).collect(),
+        1 => states.map(|s| Some(s.lat_rad)).collect(),
+        2 => states.map(|s| Some(s.lon_rad)).collect(),
+        3 => states.map(|s| Some(s.h_m)).collect(),
+        4..=6 => states.map(|s| Some(s.vel_enu[c - 4])).collect(),
+        7 => states.map(|s| Some(s.euler().0)).collect(),
+        8 => states.map(|s| Some(s.euler().1)).collect(),
+        9 => states.map(|s| Some(s.euler().2)).collect(),
+        _ => {
+            let x = r.imu.axis(Axis::ALL[c - 10]);
+            (0..r.states.len()).map(|k| x.get(k).copied()).collect()
+        }
     }
-    let euler: Vec<(f64, f64, f64)> = r.states.iter().map(|s| s.euler()).collect();
-    t.push_f64("roll_rad", euler.iter().map(|e| e.0).collect());
-    t.push_f64("pitch_rad", euler.iter().map(|e| e.1).collect());
-    t.push_f64("azimuth_rad", euler.iter().map(|e| e.2).collect());
-    for axis in Axis::ALL {
-        let mut v: Vec<Option<f64>> = r.imu.axis(axis).iter().map(|&x| Some(x)).collect();
-        v.resize(n, None);
-        t.push(axis.column(), Column::F64(v));
+}
+
+/// One row per epoch, the columns [`REFERENCE_COLUMNS`].
+pub fn reference_table(r: &Reference) -> Table {
+    let mut t = Table::new();
+    for (c, name) in REFERENCE_COLUMNS.iter().enumerate() {
+        t.push(*name, Column::F64(column_cells(r, c)));
     }
     t
+}
+
+/// [`reference_table`] as one Arrow batch, built column by column without the table
+/// (whose cells take twice the memory): the same arrays, so the same file bytes.
+pub fn reference_batch(r: &Reference) -> Result<RecordBatch> {
+    let fields: Vec<Field> = REFERENCE_COLUMNS
+        .iter()
+        .map(|n| Field::new(*n, DataType::Float64, true))
+        .collect();
+    let columns: Vec<ArrayRef> = (0..REFERENCE_COLUMNS.len())
+        .map(|c| Arc::new(Float64Array::from(column_cells(r, c))) as ArrayRef)
+        .collect();
+    RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
+        .map_err(|e| Error::Internal(format!("building the reference batch: {e}")))
 }
 
 /// An IMU series as a table: `t_s` and the six SI axis columns.
