@@ -110,5 +110,10 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+criterion_group! {
+    name = benches;
+    // Criterion's plots need a system font, which this crate deliberately does not use.
+    config = Criterion::default().without_plots();
+    targets = bench
+}
 criterion_main!(benches);

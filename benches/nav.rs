@@ -1,12 +1,13 @@
 //! Throughput of the forward mechanization step and its exact inverse
 //! over the paper-120s reference (9000 epochs per iteration), in epochs/s;
-//! the target is ≥ 5 M forward epochs/s on one core.
+//! with and without the error metrics the engine takes in the same pass.
 
 use std::hint::black_box;
 use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
+use insbench::engine::metrics::{NavAccumulator, epoch_error};
 use insbench::motion;
 use insbench::nav;
 use insbench::scenario::Scenario;
@@ -34,6 +35,20 @@ fn bench_nav(c: &mut Criterion) {
                 |_, st| last = *st,
             );
             black_box(last)
+        })
+    });
+    // The engine's metric pass: each epoch compared with the reference and taken into
+    // the run's metrics as it is made (no stored series).
+    g.bench_function("forward_step_with_error_metrics", |b| {
+        b.iter(|| {
+            let mut acc = NavAccumulator::default();
+            nav::mechanize_each(
+                &earth,
+                black_box(&r.states[0]),
+                black_box(&r.imu),
+                |k, st| acc.push(&epoch_error(&earth, &r.states[k], st)),
+            );
+            black_box(acc.finish())
         })
     });
     let dt = r.imu.dt();
