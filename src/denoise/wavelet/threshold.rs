@@ -60,6 +60,15 @@ pub fn noise_estimate(x: &[f64]) -> f64 {
     median(&abs) / 0.6745
 }
 
+/// |x| in ascending order. The bits of a non-negative float order as its value and
+/// equal values are equal bits, so an unstable integer sort gives exactly the stable
+/// float sort's result, faster.
+fn sorted_abs(x: &[f64]) -> Vec<f64> {
+    let mut bits: Vec<u64> = x.iter().map(|v| v.abs().to_bits()).collect();
+    bits.sort_unstable();
+    bits.into_iter().map(f64::from_bits).collect()
+}
+
 /// SURE threshold (`rigrsure`) of x, assuming unit noise.
 ///
 /// With w = sort(x²) ascending, risk_k = (n − 2k + Σ_{i≤k} w_i + (n − k)·w_k)/n
@@ -70,8 +79,7 @@ pub fn sure_threshold(x: &[f64]) -> f64 {
     if n == 0 {
         return 0.0;
     }
-    let mut sx2: Vec<f64> = x.iter().map(|v| v.abs()).collect();
-    sx2.sort_by(f64::total_cmp);
+    let mut sx2 = sorted_abs(x);
     for v in &mut sx2 {
         *v *= *v;
     }
@@ -127,5 +135,26 @@ pub fn wthresh(x: &mut [f64], mode: ThresholdMode, t: f64) {
             ThresholdMode::Hard if a > t => *v,
             _ => 0.0,
         };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The integer sort is the stable float sort of |x|, bit for bit (NaN, ±0 and
+        /// ties included).
+        #[test]
+        fn sorted_abs_is_the_float_sort_of_abs(x in proptest::collection::vec(any::<f64>(), 0..200)) {
+            let mut want: Vec<f64> = x.iter().map(|v| v.abs()).collect();
+            want.sort_by(f64::total_cmp);
+            let got = sorted_abs(&x);
+            prop_assert_eq!(
+                got.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                want.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
     }
 }
