@@ -262,7 +262,7 @@ fn write_series(
             }
             let w = match writer.as_mut() {
                 Some(w) => w,
-                None => writer.insert(TableWriter::create(&path, t.schema(), meta)?),
+                None => writer.insert(TableWriter::create_intermediate(&path, t.schema(), meta)?),
             };
             w.write(&t)
         })?;
@@ -573,7 +573,7 @@ fn write_chunk_table(
         }
         let w = match writer.as_mut() {
             Some(w) => w,
-            None => writer.insert(TableWriter::create(path, t.schema(), &meta)?),
+            None => writer.insert(TableWriter::create_intermediate(path, t.schema(), &meta)?),
         };
         w.write(&t)
     };
@@ -691,10 +691,9 @@ impl RunStream {
         }
     }
 
-    /// The rows of `run` (none when the stream's next row is another run's: e.g. no
-    /// series kept), as slices of the batches they lie in.
-    fn take_run(&mut self, run: u64) -> Result<Vec<RecordBatch>> {
-        let mut parts = Vec::new();
+    /// Hand the rows of `run` to `f` (none when the stream's next row is another run's:
+    /// e.g. no series kept), as slices of the batches they lie in, one batch at a time.
+    fn each_part(&mut self, run: u64, mut f: impl FnMut(RecordBatch) -> Result<()>) -> Result<()> {
         while self.advance()? {
             let b = self.cur.as_ref().expect("advance leaves a batch");
             let runs = run_column(b)?;
@@ -704,45 +703,129 @@ impl RunStream {
             let end = (self.pos..runs.len())
                 .find(|&i| runs.value(i) as u64 != run)
                 .unwrap_or(runs.len());
-            parts.push(b.slice(self.pos, end - self.pos));
+            let part = b.slice(self.pos, end - self.pos);
             self.pos = end;
+            f(part)?;
             if end < runs.len() {
                 break;
             }
         }
-        Ok(parts)
+        Ok(())
     }
 }
 
-/// Write the buffered rows as one batch (opening the file on first use), keep them as
-/// a table when asked, and empty the buffer.
-fn flush(
-    writer: &mut Option<TableWriter>,
-    path: &Path,
-    meta: &[(String, String)],
-    buf: &mut Vec<RecordBatch>,
-    keep: Option<&mut Table>,
-) -> Result<()> {
-    let Some(first) = buf.first() else {
-        return Ok(());
-    };
-    // The schema as the writer makes it (no file metadata), so the bytes are those of a
-    // table written in one piece.
-    let schema = Arc::new(Schema::new(first.schema().fields().clone()));
-    let joined = arrow_select::concat::concat_batches(&first.schema(), buf.iter())
-        .map_err(|e| Error::Internal(format!("joining chunk batches: {e}")))?;
-    let batch = RecordBatch::try_new(schema.clone(), joined.columns().to_vec())
-        .map_err(|e| Error::Internal(format!("joining chunk batches: {e}")))?;
-    let w = match writer.as_mut() {
-        Some(w) => w,
-        None => writer.insert(TableWriter::create(path, schema, meta)?),
-    };
-    w.write_batch(&batch)?;
-    if let Some(all) = keep {
-        all.append(&Table::from_record_batch(&batch)?)?;
+/// Rows per row group of every Parquet file insbench writes (see [`TableWriter`]).
+const ROW_GROUP_ROWS: usize = 65_536;
+
+/// Writes a final table from chunk parts with exactly the write calls it always had, so
+/// the same bytes: one call per flush (the runs gathered at a run end once 64 Ki rows
+/// are buffered), which the Parquet writer splits at its 64 Ki-row row groups. The
+/// writer's pages follow its calls, so the calls are kept: each piece that completes a
+/// row group is written as soon as the parts hold it, and the rest at the flush. No
+/// more than one row group is ever held, however long a run.
+struct FinalWriter<'a> {
+    path: PathBuf,
+    meta: Vec<(String, String)>,
+    writer: Option<TableWriter>,
+    pending: Vec<RecordBatch>,
+    pending_rows: usize,
+    /// Rows since the last flush (the end of the last write call of the old layout).
+    since_flush: usize,
+    /// Rows in the writer's row group in progress.
+    in_group: usize,
+    keep: Option<&'a mut Table>,
+}
+
+impl<'a> FinalWriter<'a> {
+    fn new(path: PathBuf, meta: Vec<(String, String)>, keep: Option<&'a mut Table>) -> Self {
+        FinalWriter {
+            path,
+            meta,
+            writer: None,
+            pending: Vec::new(),
+            pending_rows: 0,
+            since_flush: 0,
+            in_group: 0,
+            keep,
+        }
     }
-    buf.clear();
-    Ok(())
+
+    /// Take one part; write every row group it completes.
+    fn push(&mut self, part: RecordBatch) -> Result<()> {
+        self.pending_rows += part.num_rows();
+        self.since_flush += part.num_rows();
+        self.pending.push(part);
+        while self.pending_rows >= ROW_GROUP_ROWS - self.in_group {
+            let rows = ROW_GROUP_ROWS - self.in_group;
+            self.write_rows(rows)?;
+        }
+        Ok(())
+    }
+
+    /// A run ended: flush as the old layout did once 64 Ki rows were buffered.
+    fn run_end(&mut self) -> Result<()> {
+        if self.since_flush >= ROW_GROUP_ROWS {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Write what is pending as one call.
+    fn flush(&mut self) -> Result<()> {
+        self.since_flush = 0;
+        self.write_rows(self.pending_rows)
+    }
+
+    /// Write the first `rows` pending rows as one batch (opening the file on first use).
+    fn write_rows(&mut self, rows: usize) -> Result<()> {
+        if rows == 0 {
+            return Ok(());
+        }
+        let mut take = Vec::new();
+        let mut left = rows;
+        while left > 0 {
+            let b = self.pending.remove(0);
+            if b.num_rows() > left {
+                self.pending.insert(0, b.slice(left, b.num_rows() - left));
+                take.push(b.slice(0, left));
+                left = 0;
+            } else {
+                left -= b.num_rows();
+                take.push(b);
+            }
+        }
+        self.pending_rows -= rows;
+        self.in_group = (self.in_group + rows) % ROW_GROUP_ROWS;
+        // The schema as the writer makes it (no file metadata), as a table's would be.
+        let schema = Arc::new(Schema::new(take[0].schema().fields().clone()));
+        let joined = arrow_select::concat::concat_batches(&take[0].schema(), take.iter())
+            .map_err(|e| Error::Internal(format!("joining chunk batches: {e}")))?;
+        let batch = RecordBatch::try_new(schema.clone(), joined.columns().to_vec())
+            .map_err(|e| Error::Internal(format!("joining chunk batches: {e}")))?;
+        let w = match self.writer.as_mut() {
+            Some(w) => w,
+            None => self
+                .writer
+                .insert(TableWriter::create(&self.path, schema, &self.meta)?),
+        };
+        w.write_batch(&batch)?;
+        if let Some(all) = self.keep.as_deref_mut() {
+            all.append(&Table::from_record_batch(&batch)?)?;
+        }
+        Ok(())
+    }
+
+    /// Flush and close; a table no run produced rows for is absent rather than schema-less.
+    fn finish(mut self) -> Result<()> {
+        self.flush()?;
+        match self.writer.take() {
+            Some(w) => w.finish(),
+            None if self.path.exists() => {
+                std::fs::remove_file(&self.path).map_err(|e| Error::io(&self.path, e))
+            }
+            None => Ok(()),
+        }
+    }
 }
 
 /// The shards of one experiment: their manifests and, per shard index, which folder holds it.
@@ -847,43 +930,15 @@ impl<'a> Shards<'a> {
     /// returns all rows when `keep` (the small tables the summary needs).
     fn merge_table(&self, name: &str, out: &Path, keep: bool) -> Result<Table> {
         let first = self.first();
-        let meta = first.metadata();
         let mut streams = self.streams(name);
+        let mut all = Table::new();
         let path = out.join(format!("{name}.parquet"));
-        let mut writer: Option<TableWriter> = None;
-        let (mut buf, mut all) = (Vec::new(), Table::new());
-        let mut buffered = 0;
+        let mut w = FinalWriter::new(path, first.metadata(), keep.then_some(&mut all));
         for r in 0..first.runs {
-            let parts = streams[r % first.shards].take_run(r as u64)?;
-            buffered += parts.iter().map(RecordBatch::num_rows).sum::<usize>();
-            buf.extend(parts);
-            // Flushed at run ends once 64 Ki rows are buffered, as the files always were.
-            if buffered >= 65_536 {
-                buffered = 0;
-                flush(
-                    &mut writer,
-                    &path,
-                    &meta,
-                    &mut buf,
-                    keep.then_some(&mut all),
-                )?;
-            }
+            streams[r % first.shards].each_part(r as u64, |part| w.push(part))?;
+            w.run_end()?;
         }
-        flush(
-            &mut writer,
-            &path,
-            &meta,
-            &mut buf,
-            keep.then_some(&mut all),
-        )?;
-        match writer {
-            Some(w) => w.finish()?,
-            // A table no run produced rows for is absent rather than schema-less.
-            None if path.exists() => {
-                std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?
-            }
-            None => {}
-        }
+        w.finish()?;
         Ok(all)
     }
 }

@@ -478,6 +478,26 @@ impl TableWriter {
     /// Start writing `path` with the given schema; `metadata` goes into the file's
     /// key-value metadata after `insbench_version` and before the `unit.<column>` entries.
     pub fn create(path: &Path, schema: SchemaRef, metadata: &[(String, String)]) -> Result<Self> {
+        Self::with_properties(path, schema, metadata, true)
+    }
+
+    /// [`TableWriter::create`] for a file only insbench reads back (a chunk of a run):
+    /// no dictionary encoding, which costs a hash of every value and, on measured floats
+    /// (nearly all distinct), is given up for plain encoding anyway.
+    pub fn create_intermediate(
+        path: &Path,
+        schema: SchemaRef,
+        metadata: &[(String, String)],
+    ) -> Result<Self> {
+        Self::with_properties(path, schema, metadata, false)
+    }
+
+    fn with_properties(
+        path: &Path,
+        schema: SchemaRef,
+        metadata: &[(String, String)],
+        dictionary: bool,
+    ) -> Result<Self> {
         if let Some(dir) = path.parent()
             && !dir.as_os_str().is_empty()
         {
@@ -490,6 +510,7 @@ impl TableWriter {
         let props = WriterProperties::builder()
             .set_compression(Compression::SNAPPY)
             .set_max_row_group_row_count(Some(65_536))
+            .set_dictionary_enabled(dictionary)
             .set_key_value_metadata(Some(file_metadata(&schema, metadata)))
             .build();
         let writer =
