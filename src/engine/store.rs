@@ -7,6 +7,9 @@
 //! reads its settings from), `reference.parquet`, `chunks/cNNNNN.<table>.parquet` with
 //! a `cNNNNN.done` marker written last, and after merging the final
 //! `<table>.parquet` files plus `summary.parquet` and `summary.md`.
+//!
+//! How runs are streamed to disk, and why the final files keep their bytes:
+//! docs/store.md.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::io::IsTerminal;
@@ -25,6 +28,7 @@ use super::runner::{
 use super::summary;
 use crate::error::{Error, Result};
 use crate::io::atomic::write_string;
+use crate::io::table::ROW_GROUP_ROWS;
 use crate::io::{Table, TableWriter};
 use crate::scenario::Scenario;
 
@@ -714,9 +718,6 @@ impl RunStream {
     }
 }
 
-/// Rows per row group of every Parquet file insbench writes (see [`TableWriter`]).
-const ROW_GROUP_ROWS: usize = 65_536;
-
 /// Writes a final table from chunk parts with exactly the write calls it always had, so
 /// the same bytes: one call per flush (the runs gathered at a run end once 64 Ki rows
 /// are buffered), which the Parquet writer splits at its 64 Ki-row row groups. The
@@ -727,7 +728,7 @@ struct FinalWriter<'a> {
     path: PathBuf,
     meta: Vec<(String, String)>,
     writer: Option<TableWriter>,
-    pending: Vec<RecordBatch>,
+    pending: VecDeque<RecordBatch>,
     pending_rows: usize,
     /// Rows since the last flush (the end of the last write call of the old layout).
     since_flush: usize,
@@ -742,7 +743,7 @@ impl<'a> FinalWriter<'a> {
             path,
             meta,
             writer: None,
-            pending: Vec::new(),
+            pending: VecDeque::new(),
             pending_rows: 0,
             since_flush: 0,
             in_group: 0,
@@ -754,7 +755,7 @@ impl<'a> FinalWriter<'a> {
     fn push(&mut self, part: RecordBatch) -> Result<()> {
         self.pending_rows += part.num_rows();
         self.since_flush += part.num_rows();
-        self.pending.push(part);
+        self.pending.push_back(part);
         while self.pending_rows >= ROW_GROUP_ROWS - self.in_group {
             let rows = ROW_GROUP_ROWS - self.in_group;
             self.write_rows(rows)?;
@@ -784,9 +785,9 @@ impl<'a> FinalWriter<'a> {
         let mut take = Vec::new();
         let mut left = rows;
         while left > 0 {
-            let b = self.pending.remove(0);
+            let b = self.pending.pop_front().expect("rows <= pending_rows");
             if b.num_rows() > left {
-                self.pending.insert(0, b.slice(left, b.num_rows() - left));
+                self.pending.push_front(b.slice(left, b.num_rows() - left));
                 take.push(b.slice(0, left));
                 left = 0;
             } else {

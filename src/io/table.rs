@@ -467,6 +467,10 @@ fn file_metadata(schema: &Schema, extra: &[(String, String)]) -> Vec<KeyValue> {
     kv
 }
 
+/// Rows per row group of every Parquet file insbench writes: it bounds the writer's
+/// buffer, so streaming millions of rows keeps memory flat.
+pub const ROW_GROUP_ROWS: usize = 65_536;
+
 /// Streams tables into one Parquet file; the file appears only on [`TableWriter::finish`].
 pub struct TableWriter {
     path: PathBuf,
@@ -505,11 +509,9 @@ impl TableWriter {
         }
         let tmp = temp_path(path);
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        // Row groups of 64 Ki rows bound the writer's buffer, so streaming
-        // millions of FOS-term rows keeps memory flat.
         let props = WriterProperties::builder()
             .set_compression(Compression::SNAPPY)
-            .set_max_row_group_row_count(Some(65_536))
+            .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
             .set_dictionary_enabled(dictionary)
             .set_key_value_metadata(Some(file_metadata(&schema, metadata)))
             .build();

@@ -450,7 +450,8 @@ fn improvement_panels(r: &Results, a: &Method, b: &Method) -> Vec<HistPanel> {
             let wins = v.iter().filter(|x| **x > 0.0).count();
             (!v.is_empty()).then(|| HistPanel {
                 caption: format!(
-                    "{what} horizontal error: {} better in {wins} of {} runs",
+                    // Short enough for a half-width panel.
+                    "{what} horiz. error: {} better in {wins}/{} runs",
                     a.label,
                     v.len()
                 ),
