@@ -580,6 +580,23 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    #[test]
+    fn absent_text_is_written_as_null_and_read_back_as_empty() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.parquet");
+        let mut t = Table::new();
+        t.push(
+            "stop_reason",
+            Column::Str(vec!["acceptance".into(), String::new()]),
+        );
+        t.write_parquet(&p).unwrap();
+        let batch = read_parquet_batches(&p).unwrap().next().unwrap().unwrap();
+        let col = batch.column_by_name("stop_reason").unwrap();
+        assert_eq!((col.null_count(), col.is_null(1)), (1, true));
+        let back = Table::read_parquet(&p).unwrap();
+        assert_eq!(back.columns, t.columns);
+    }
+
     proptest! {
         #[test]
         fn csv_numbers_round_trip_in_short_form(bits in any::<u64>()) {
