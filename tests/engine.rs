@@ -368,6 +368,7 @@ fn parquet_files_carry_version_scenario_fingerprint_and_units() {
 
 #[test]
 fn series_written_as_they_are_made_equal_those_built_in_memory() {
+    // The merge reads each kept run's own series files; its rows must be the in-memory tables.
     use insbench::engine::Prepared;
     use insbench::engine::runner::{SERIES_TABLES, TABLES, table};
     use insbench::scenario::Scenario;
@@ -387,14 +388,22 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
         assert_eq!(file.names, mem.names, "{name}");
         assert_eq!(file.columns, mem.columns, "{name}");
     }
-    // The per-method series files were moved into the chunk files.
-    let left: Vec<_> = std::fs::read_dir(a.join("chunks"))
+    // Each kept run has its own series files (runs 0 and 3, both in chunk 0 of 4 runs);
+    // the chunks hold none of their own.
+    let mut series_files: Vec<_> = std::fs::read_dir(a.join("chunks"))
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .filter(|n| {
-            let part = n.split('.').nth(1).unwrap_or("");
-            part.starts_with('r') && part[1..].starts_with(|c: char| c.is_ascii_digit())
+            SERIES_TABLES
+                .iter()
+                .any(|&w| n.ends_with(&format!(".{}.parquet", TABLES[w])))
         })
         .collect();
-    assert!(left.is_empty(), "left behind: {left:?}");
+    series_files.sort();
+    let mut want: Vec<String> = [0, 3]
+        .iter()
+        .flat_map(|r| SERIES_TABLES.map(|w| format!("c00000.r{r}.{}.parquet", TABLES[w])))
+        .collect();
+    want.sort();
+    assert_eq!(series_files, want);
 }

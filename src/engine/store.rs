@@ -237,44 +237,72 @@ fn chunk_file(out: &Path, j: usize, table: &str) -> PathBuf {
     chunk_dir(out).join(format!("c{j:05}.{table}.parquet"))
 }
 
-/// One method's series of one kept run, written as soon as the method is done and
-/// moved into the chunk file when the chunk is (so no run holds all its series).
-fn series_file(out: &Path, j: usize, run: u64, mi: usize, table: &str) -> PathBuf {
-    chunk_dir(out).join(format!("c{j:05}.r{run}.m{mi}.{table}.parquet"))
+/// The series table `table` of kept run `run` (chunk `j`): written method by method as
+/// the run makes it, and read by the merge after the chunk's own file of that table.
+fn series_file(out: &Path, j: usize, run: u64, table: &str) -> PathBuf {
+    chunk_dir(out).join(format!("c{j:05}.r{run}.{table}.parquet"))
 }
 
-/// Write the series tables of method `mi` of kept run `run` (chunk `j`) to their files.
-fn write_series(
-    prepared: &Prepared,
-    out: &Path,
-    (j, run): (usize, u64),
-    mi: usize,
-    s: &Series,
-    meta: &[(String, String)],
-) -> Result<()> {
-    let c = SeriesCtx {
-        p: prepared,
-        run,
-        mi,
-    };
-    for which in SERIES_TABLES {
-        let path = series_file(out, j, run, mi, TABLES[which]);
-        let mut writer: Option<TableWriter> = None;
-        series_slices(s, &c, which, |t| {
-            if t.n_rows() == 0 {
-                return Ok(());
-            }
-            let w = match writer.as_mut() {
-                Some(w) => w,
-                None => writer.insert(TableWriter::create_intermediate(&path, t.schema(), meta)?),
-            };
-            w.write(&t)
-        })?;
-        if let Some(w) = writer {
-            w.finish()?;
+/// The series files of one kept run, open while the run is computed.
+struct SeriesFiles<'a> {
+    prepared: &'a Prepared,
+    out: &'a Path,
+    at: (usize, u64),
+    meta: &'a [(String, String)],
+    writers: [Option<TableWriter>; SERIES_TABLES.len()],
+}
+
+impl<'a> SeriesFiles<'a> {
+    fn new(
+        prepared: &'a Prepared,
+        out: &'a Path,
+        at: (usize, u64),
+        meta: &'a [(String, String)],
+    ) -> Self {
+        SeriesFiles {
+            prepared,
+            out,
+            at,
+            meta,
+            writers: Default::default(),
         }
     }
-    Ok(())
+
+    /// Append the series of method `mi` to the run's files.
+    fn write(&mut self, mi: usize, s: &Series) -> Result<()> {
+        let (j, run) = self.at;
+        let c = SeriesCtx {
+            p: self.prepared,
+            run,
+            mi,
+        };
+        for (slot, which) in self.writers.iter_mut().zip(SERIES_TABLES) {
+            let path = series_file(self.out, j, run, TABLES[which]);
+            series_slices(s, &c, which, |t| {
+                if t.n_rows() == 0 {
+                    return Ok(());
+                }
+                let w = match slot.as_mut() {
+                    Some(w) => w,
+                    None => slot.insert(TableWriter::create_intermediate(
+                        &path,
+                        t.schema(),
+                        self.meta,
+                    )?),
+                };
+                w.write(&t)
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Close the files (each appears only now, so a killed run leaves none half-written).
+    fn finish(self) -> Result<()> {
+        self.writers
+            .into_iter()
+            .flatten()
+            .try_for_each(TableWriter::finish)
+    }
 }
 
 fn chunk_marker(out: &Path, j: usize) -> PathBuf {
@@ -532,7 +560,7 @@ fn compute_chunks(
 }
 
 /// The runs `missing` of chunk `j`, in parallel; each kept run's series are written to
-/// their files method by method as they are made (see [`series_file`]).
+/// its own files method by method as they are made (see [`series_file`]).
 fn compute_runs(
     prepared: &Prepared,
     missing: &[u64],
@@ -545,11 +573,12 @@ fn compute_runs(
     missing
         .par_iter()
         .map(|&r| {
-            let mut sink =
-                |mi: usize, s: Series| write_series(prepared, out, (j, r), mi, &s, &meta);
-            let o = prepared.run_streaming(seed, r, Some(&mut sink));
+            let mut files = SeriesFiles::new(prepared, out, (j, r), &meta);
+            let mut sink = |mi: usize, s: Series| files.write(mi, &s);
+            let o = prepared.run_streaming(seed, r, Some(&mut sink))?;
+            files.finish()?;
             bar.inc(1);
-            o
+            Ok(o)
         })
         .collect()
 }
@@ -585,37 +614,10 @@ fn write_chunk_table(
         emit(t?)?;
     }
     table_slices(prepared, seed, outputs, which, &mut emit)?;
-    if SERIES_TABLES.contains(&which) {
-        append_series(prepared, outputs, which, (out, j), &mut emit)?;
-    }
     match writer {
         Some(w) => w.finish(),
         None => Ok(()),
     }
-}
-
-/// Move the series files of table `which` of this chunk's runs (run, then method order)
-/// into the chunk table through `emit`, 64 Ki rows at a time.
-fn append_series(
-    prepared: &Prepared,
-    outputs: &[super::RunOutput],
-    which: usize,
-    (out, j): (&Path, usize),
-    emit: &mut impl FnMut(Table) -> Result<()>,
-) -> Result<()> {
-    for o in outputs {
-        for mi in 0..prepared.methods.len() {
-            let f = series_file(out, j, o.run, mi, TABLES[which]);
-            if !f.exists() {
-                continue;
-            }
-            for b in crate::io::table::read_parquet_batches(&f)? {
-                emit(Table::from_record_batch(&b?)?)?;
-            }
-            std::fs::remove_file(&f).map_err(|e| Error::io(&f, e))?;
-        }
-    }
-    Ok(())
 }
 
 /// The rows of the kept runs in a chunk file (a prefix: rows are in run order), so an
@@ -915,10 +917,22 @@ impl<'a> Shards<'a> {
         (0..self.first().shards)
             .map(|k| {
                 let i = self.by_shard[&k];
+                let series = SERIES_TABLES.iter().any(|&w| TABLES[w] == name);
+                let files =
+                    self.manifests[i]
+                        .chunks()
+                        .into_iter()
+                        .enumerate()
+                        .flat_map(|(j, runs)| {
+                            let dir = &self.dirs[i];
+                            // The chunk's own file first (kept runs of an extension, folders
+                            // of earlier versions), then its runs' series files in run order.
+                            let own = std::iter::once(chunk_file(dir, j, name));
+                            let runs = runs.into_iter().filter(move |_| series);
+                            own.chain(runs.map(move |r| series_file(dir, j, r, name)))
+                        });
                 RunStream {
-                    files: (0..self.manifests[i].chunks().len())
-                        .map(|j| chunk_file(&self.dirs[i], j, name))
-                        .collect(),
+                    files: files.collect(),
                     batches: None,
                     cur: None,
                     pos: 0,
