@@ -1,10 +1,12 @@
 //! The closed-loop aided run: mechanization of bias-compensated IMU samples,
 //! covariance propagation, GPS updates outside the outage windows, feedback.
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{SVector, Vector3};
 use rand_distr::{Distribution, StandardNormal};
 
-use super::filter::{ErrorStateEkf, ImuNoise, Mat15, POS, Update, VEL};
+use super::filter::{
+    ErrorStateEkf, ImuNoise, Mat15, Update, position_model, position_velocity_model,
+};
 use super::gps::{self, GpsConfig, GpsFix};
 use super::mech::{self, StepAccum, steps_per_propagation};
 use crate::earth::Earth;
@@ -257,25 +259,13 @@ impl<'a> AidedLoop<'a> {
         let dp = self.position_innovation(fx);
         let dv = self.state.vel_enu - fx.vel_enu;
         let z = SVector::<f64, 6>::from_column_slice(&[dp.x, dp.y, dp.z, dv.x, dv.y, dv.z]);
-        let mut h = SMatrix::<f64, 6, 15>::zeros();
-        let mut r = SMatrix::<f64, 6, 6>::zeros();
-        for i in 0..3 {
-            h[(i, POS + i)] = 1.0;
-            h[(3 + i, VEL + i)] = 1.0;
-            r[(i, i)] = self.pos_var[i];
-            r[(3 + i, 3 + i)] = self.vel_var;
-        }
+        let (h, r) = position_velocity_model(self.pos_var, [self.vel_var; 3]);
         self.ekf.update(&z, &h, &r)
     }
 
     fn position_update(&mut self, fx: &GpsFix) -> Option<Update> {
         let z = self.position_innovation(fx);
-        let mut h = SMatrix::<f64, 3, 15>::zeros();
-        let mut r = SMatrix::<f64, 3, 3>::zeros();
-        for i in 0..3 {
-            h[(i, POS + i)] = 1.0;
-            r[(i, i)] = self.pos_var[i];
-        }
+        let (h, r) = position_model(self.pos_var);
         self.ekf.update(&z, &h, &r)
     }
 

@@ -46,6 +46,34 @@ pub const BG: usize = 9;
 /// Index of δb_a (body x, y, z).
 pub const BA: usize = 12;
 
+/// Measurement model of a position fix: H picks δr, R = diag(variances, m²).
+pub fn position_model(var: [f64; 3]) -> (SMatrix<f64, 3, N_STATES>, SMatrix<f64, 3, 3>) {
+    let mut h = SMatrix::<f64, 3, N_STATES>::zeros();
+    let mut r = SMatrix::<f64, 3, 3>::zeros();
+    for i in 0..3 {
+        h[(i, POS + i)] = 1.0;
+        r[(i, i)] = var[i];
+    }
+    (h, r)
+}
+
+/// Measurement model of a position and velocity fix: H picks δr then δv, R =
+/// diag(position variances m², velocity variances (m/s)²).
+pub fn position_velocity_model(
+    pos_var: [f64; 3],
+    vel_var: [f64; 3],
+) -> (SMatrix<f64, 6, N_STATES>, SMatrix<f64, 6, 6>) {
+    let mut h = SMatrix::<f64, 6, N_STATES>::zeros();
+    let mut r = SMatrix::<f64, 6, 6>::zeros();
+    for i in 0..3 {
+        h[(i, POS + i)] = 1.0;
+        h[(3 + i, VEL + i)] = 1.0;
+        r[(i, i)] = pos_var[i];
+        r[(3 + i, 3 + i)] = vel_var[i];
+    }
+    (h, r)
+}
+
 fn d_h() -> f64 {
     3.0
 }

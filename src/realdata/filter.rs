@@ -3,13 +3,15 @@
 //! data needs: an antenna lever arm, σ from the solution file, velocity
 //! updates, fixes between IMU epochs, and errors against withheld fixes.
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{SVector, Vector3};
 
 use super::config::{EvalConfig, FilterSettings};
 use super::drive::{Drive, Fix, G0, Init};
 use crate::earth::Earth;
 use crate::imu::ImuSeries;
-use crate::kf::filter::{ATT, ErrorStateEkf, ImuNoise, POS, Update, VEL};
+use crate::kf::filter::{
+    ATT, ErrorStateEkf, ImuNoise, Update, position_model, position_velocity_model,
+};
 use crate::kf::gps;
 use crate::kf::mech::{self, StepAccum, steps_per_propagation};
 use crate::nav::{NavState, so3};
@@ -126,26 +128,15 @@ fn update_with(
             let v_ant = s.vel_enu + s.c_bl * omega_b.cross(lever);
             let dv = v_ant - Vector3::from(v);
             let z = SVector::<f64, 6>::from_column_slice(&[dp.x, dp.y, dp.z, dv.x, dv.y, dv.z]);
-            let mut h = SMatrix::<f64, 6, 15>::zeros();
-            let mut r = SMatrix::<f64, 6, 6>::zeros();
-            for i in 0..3 {
-                h[(i, POS + i)] = 1.0;
-                h[(3 + i, VEL + i)] = 1.0;
-                r[(i, i)] = r_pos[i];
-                r[(3 + i, 3 + i)] = sv[i].max(g.velocity_sigma_floor_mps).powi(2);
-            }
+            let r_vel = sv.map(|x| x.max(g.velocity_sigma_floor_mps).powi(2));
+            let (mut h, r) = position_velocity_model(r_pos, r_vel);
             // δr_ant = δr − [(C l)×] ε.
             h.fixed_view_mut::<3, 3>(0, ATT).copy_from(&-arm);
             ekf.update(&z, &h, &r)
         }
         None => {
             let z = SVector::<f64, 3>::new(dp.x, dp.y, dp.z);
-            let mut h = SMatrix::<f64, 3, 15>::zeros();
-            let mut r = SMatrix::<f64, 3, 3>::zeros();
-            for i in 0..3 {
-                h[(i, POS + i)] = 1.0;
-                r[(i, i)] = r_pos[i];
-            }
+            let (mut h, r) = position_model(r_pos);
             h.fixed_view_mut::<3, 3>(0, ATT).copy_from(&-arm);
             ekf.update(&z, &h, &r)
         }
