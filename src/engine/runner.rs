@@ -544,9 +544,9 @@ const SIGNALS: usize = 5;
 /// Indices in [`TABLES`] of the tables made from the kept runs' per-epoch series.
 pub const SERIES_TABLES: [usize; 3] = [ERRORS, OUTAGE_ERRORS, SIGNALS];
 
-/// Rows per piece when a per-epoch series is written to a chunk file (chunk files are
-/// read back whole by the merge, so their row groups do not reach the final files).
-pub const WRITE_SLICE_ROWS: usize = 64 * 1024;
+/// Rows per piece when a per-epoch series is written to an intermediate file: one of
+/// its row groups, so a piece is built, encoded and dropped before the next.
+pub const WRITE_SLICE_ROWS: usize = crate::io::table::INTERMEDIATE_ROW_GROUP_ROWS;
 
 /// The row context of every method run of a batch, in row order (run, then method).
 fn method_runs<'a>(

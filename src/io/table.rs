@@ -471,6 +471,11 @@ fn file_metadata(schema: &Schema, extra: &[(String, String)]) -> Vec<KeyValue> {
 /// buffer, so streaming millions of rows keeps memory flat.
 pub const ROW_GROUP_ROWS: usize = 65_536;
 
+/// Rows per row group of the intermediate files only insbench reads back (chunks and
+/// per-run series): their row groups never reach the final files (the merge regroups
+/// rows), so they are kept small to bound the writer's buffer on long series runs.
+pub const INTERMEDIATE_ROW_GROUP_ROWS: usize = 8_192;
+
 /// Streams tables into one Parquet file; the file appears only on [`TableWriter::finish`].
 pub struct TableWriter {
     path: PathBuf,
@@ -482,7 +487,7 @@ impl TableWriter {
     /// Start writing `path` with the given schema; `metadata` goes into the file's
     /// key-value metadata after `insbench_version` and before the `unit.<column>` entries.
     pub fn create(path: &Path, schema: SchemaRef, metadata: &[(String, String)]) -> Result<Self> {
-        Self::with_properties(path, schema, metadata, true)
+        Self::with_properties(path, schema, metadata, true, ROW_GROUP_ROWS)
     }
 
     /// [`TableWriter::create`] for a file only insbench reads back (a chunk of a run):
@@ -493,7 +498,7 @@ impl TableWriter {
         schema: SchemaRef,
         metadata: &[(String, String)],
     ) -> Result<Self> {
-        Self::with_properties(path, schema, metadata, false)
+        Self::with_properties(path, schema, metadata, false, INTERMEDIATE_ROW_GROUP_ROWS)
     }
 
     fn with_properties(
@@ -501,6 +506,7 @@ impl TableWriter {
         schema: SchemaRef,
         metadata: &[(String, String)],
         dictionary: bool,
+        group_rows: usize,
     ) -> Result<Self> {
         if let Some(dir) = path.parent()
             && !dir.as_os_str().is_empty()
@@ -511,7 +517,7 @@ impl TableWriter {
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let props = WriterProperties::builder()
             .set_compression(Compression::SNAPPY)
-            .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
+            .set_max_row_group_row_count(Some(group_rows))
             .set_dictionary_enabled(dictionary)
             .set_key_value_metadata(Some(file_metadata(&schema, metadata)))
             .build();
