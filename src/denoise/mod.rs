@@ -272,7 +272,7 @@ impl AxisMethods {
 
     /// De-noise all six axes of `imu` as they are (no compensation).
     pub fn apply_plain(&self, imu: &ImuSeries) -> Result<(ImuSeries, Vec<Vec<SegmentReport>>)> {
-        let mut out = imu.clone();
+        let mut axes: [Vec<f64>; 6] = Default::default();
         let mut reports = Vec::with_capacity(6);
         for axis in Axis::ALL {
             let d = self.per_axis[axis.index()].denoise(
@@ -280,9 +280,15 @@ impl AxisMethods {
                 imu.fs_hz,
                 &self.segmentation,
             )?;
-            *out.axis_mut(axis) = d.signal;
+            axes[axis.index()] = d.signal;
             reports.push(d.segments);
         }
+        // Built from the outputs, not a clone of the input whose axes would be replaced.
+        let out = ImuSeries {
+            fs_hz: imu.fs_hz,
+            t_s: imu.t_s.clone(),
+            axes,
+        };
         Ok((out, reports))
     }
 }

@@ -130,7 +130,9 @@ where
     let bounds = seg.bounds(n, fs_hz);
     let ov = (seg.overlap_s * fs_hz).round() as usize;
     let mut out = vec![0.0; n];
-    let mut weight = vec![0.0; n];
+    // Without overlap the bounds tile the signal, so every weight is 1 and the weighted
+    // sum and division below reduce to 0 + v: no weight series is needed.
+    let mut weight = if ov > 0 { vec![0.0; n] } else { Vec::new() };
     let mut segments = Vec::with_capacity(bounds.len());
     for (&(start, len), (a, b)) in bounds.iter().zip(seg.windows(n, fs_hz)) {
         let (y, detail) = f(&signal[a..b])?;
@@ -141,20 +143,12 @@ where
                 b - a
             )));
         }
-        for (i, &v) in y.iter().enumerate() {
-            let k = a + i;
-            // Linear cross-fade across [boundary − ov, boundary + ov): the ramps
-            // of two neighbours sum to one; no ramp at the signal's own ends.
-            let mut w: f64 = 1.0;
-            if ov > 0 && start > 0 {
-                w = w.min(((k + ov) as f64 - start as f64 + 0.5) / (2 * ov) as f64);
+        if ov == 0 {
+            for (o, &v) in out[a..b].iter_mut().zip(&y) {
+                *o += v;
             }
-            if ov > 0 && start + len < n {
-                w = w.min(((start + len + ov) as f64 - k as f64 - 0.5) / (2 * ov) as f64);
-            }
-            let w = w.clamp(0.0, 1.0);
-            out[k] += w * v;
-            weight[k] += w;
+        } else {
+            cross_fade(&mut out, &mut weight, &y, (a, start, len), ov);
         }
         segments.push(SegmentReport {
             start: a,
@@ -171,6 +165,33 @@ where
         signal: out,
         segments,
     })
+}
+
+/// Add segment output `y` (window from `a`, bounds `start`, `len`) with its ramps into
+/// `out` and the ramps into `weight`.
+fn cross_fade(
+    out: &mut [f64],
+    weight: &mut [f64],
+    y: &[f64],
+    (a, start, len): (usize, usize, usize),
+    ov: usize,
+) {
+    let n = out.len();
+    for (i, &v) in y.iter().enumerate() {
+        let k = a + i;
+        // Linear cross-fade across [boundary − ov, boundary + ov): the ramps
+        // of two neighbours sum to one; no ramp at the signal's own ends.
+        let mut w: f64 = 1.0;
+        if start > 0 {
+            w = w.min(((k + ov) as f64 - start as f64 + 0.5) / (2 * ov) as f64);
+        }
+        if start + len < n {
+            w = w.min(((start + len + ov) as f64 - k as f64 - 0.5) / (2 * ov) as f64);
+        }
+        let w = w.clamp(0.0, 1.0);
+        out[k] += w * v;
+        weight[k] += w;
+    }
 }
 
 #[cfg(test)]

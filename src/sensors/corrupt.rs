@@ -15,7 +15,7 @@ use crate::imu::ImuSeries;
 ///
 /// Deterministic: depends only on (seed, run) and the model, never on threads or call order.
 pub fn corrupt(model: &ErrorModel, reference: &ImuSeries, seed: u64, run: u64) -> ImuSeries {
-    corrupt_with_truth(model, reference, seed, run).0
+    corrupt_keeping(model, reference, seed, run, false).0
 }
 
 /// Like [`corrupt`], also returning the slowly varying bias of each axis
@@ -28,17 +28,39 @@ pub fn corrupt_with_truth(
     seed: u64,
     run: u64,
 ) -> (ImuSeries, ImuSeries) {
+    let (noisy, bias) = corrupt_keeping(model, reference, seed, run, true);
+    (noisy, bias.expect("bias kept when asked"))
+}
+
+/// The noisy series and, if `keep_bias`, the bias series; without it one axis's bias
+/// at a time is held (in one reused buffer), not six.
+fn corrupt_keeping(
+    model: &ErrorModel,
+    reference: &ImuSeries,
+    seed: u64,
+    run: u64,
+    keep_bias: bool,
+) -> (ImuSeries, Option<ImuSeries>) {
     let n = reference.len();
     let dt = reference.dt();
-    let mut bias = ImuSeries {
+    let zeros = || ImuSeries {
         fs_hz: reference.fs_hz,
         t_s: reference.t_s.clone(),
         axes: std::array::from_fn(|_| vec![0.0; n]),
     };
-    let mut noisy = bias.clone();
+    let mut noisy = zeros();
+    let mut bias = keep_bias.then(zeros);
+    let mut scratch = Vec::new();
     for axis in Axis::ALL {
         let p = model.axis(axis);
-        let b = &mut bias.axes[axis.index()];
+        let b = match bias.as_mut() {
+            Some(bias) => &mut bias.axes[axis.index()],
+            None => {
+                scratch.clear();
+                scratch.resize(n, 0.0);
+                &mut scratch
+            }
+        };
         add_bias(b, p, dt, seed, run, axis);
         let out = &mut noisy.axes[axis.index()];
         let triad = if axis.is_gyro() { 0 } else { 3 };
