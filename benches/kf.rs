@@ -97,13 +97,12 @@ fn bench(c: &mut Criterion) {
                 cfg: &gps,
                 model: &model,
                 init_true: &states[0],
-                imu: black_box(&imu),
                 fixes: &fixes,
                 outages: &[],
                 seed: 1,
                 run: 0,
             };
-            kf::run(&inputs, |e| last = e.state.h_m);
+            kf::run(&inputs, black_box(&imu), |e| last = e.state.h_m);
             black_box(last)
         })
     });

@@ -163,13 +163,12 @@ fn trace(s: &Setup, run: u64, outages: &[(usize, usize)], every: usize) -> Trace
         cfg: &s.gps,
         model: &s.model,
         init_true: &s.reference.states[0],
-        imu: &noisy,
         fixes: &fixes,
         outages,
         seed,
         run,
     };
-    kf::run(&inputs, |e| {
+    kf::run(&inputs, &noisy, |e| {
         if let Some(u) = e.update {
             t.nis.push(u.nis);
         }
@@ -274,13 +273,12 @@ fn bias_estimates_shrink_and_heading_gyro_is_least_observable() {
         cfg: &s.gps,
         model: &s.model,
         init_true: &s.reference.states[0],
-        imu: &noisy,
         fixes: &fixes,
         outages: &[],
         seed: 99,
         run: 0,
     };
-    kf::run(&inputs, |e| last = Some(*e.p));
+    kf::run(&inputs, &noisy, |e| last = Some(*e.p));
     let p = last.unwrap();
     let prior = kf::filter::ImuNoise::from_model(&s.model).bias_var0;
     let ratio: Vec<f64> = (0..6)
@@ -376,13 +374,12 @@ fn decimated_covariance_propagation_matches_imu_rate() {
             cfg: &cfg,
             model: &s.model,
             init_true: &s.reference.states[0],
-            imu: &noisy,
             fixes: &fixes,
             outages: &outages,
             seed: 99,
             run: 3,
         };
-        kf::run(&inputs, |e| {
+        kf::run(&inputs, &noisy, |e| {
             if e.k == 170 * 75 || e.k == noisy.len() {
                 out.push((*e.state, *e.p));
             }

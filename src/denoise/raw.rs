@@ -21,6 +21,10 @@ impl Denoiser for Raw {
     fn denoise_segment(&self, segment: &[f64], _fs_hz: f64) -> Result<(Vec<f64>, SegmentDetail)> {
         Ok((segment.to_vec(), SegmentDetail::None))
     }
+
+    fn pointwise(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]

@@ -110,15 +110,41 @@ impl Segmentation {
 }
 
 impl Segmentation {
+    /// The overlap in samples at `fs_hz`.
+    pub fn overlap_samples(&self, fs_hz: f64) -> usize {
+        (self.overlap_s * fs_hz).round() as usize
+    }
+
     /// The windows `(first, end)` each segment is de-noised over: its bounds extended by the
     /// overlap on both sides, clipped to the signal. `apply` and the up-front checks share them.
     pub fn windows(&self, n: usize, fs_hz: f64) -> Vec<(usize, usize)> {
-        let ov = (self.overlap_s * fs_hz).round() as usize;
+        let ov = self.overlap_samples(fs_hz);
         self.bounds(n, fs_hz)
             .into_iter()
             .map(|(start, len)| (start.saturating_sub(ov), (start + len + ov).min(n)))
             .collect()
     }
+}
+
+/// `f(segment)`, refused if its output is not as long as the segment; the output as
+/// the join of non-overlapping segments gives it (0 + v: −0.0 becomes +0.0), so a
+/// segment handed on alone has the values it has in the joined signal.
+pub fn checked<F>(segment: &[f64], mut f: F) -> Result<(Vec<f64>, SegmentDetail)>
+where
+    F: FnMut(&[f64]) -> Result<(Vec<f64>, SegmentDetail)>,
+{
+    let (mut y, detail) = f(segment)?;
+    if y.len() != segment.len() {
+        return Err(Error::Input(format!(
+            "de-noiser returned {} samples for a segment of {}",
+            y.len(),
+            segment.len()
+        )));
+    }
+    for v in &mut y {
+        *v += 0.0;
+    }
+    Ok((y, detail))
 }
 
 /// Apply `f` to each segment of `signal` and join the results.
@@ -128,21 +154,14 @@ where
 {
     let n = signal.len();
     let bounds = seg.bounds(n, fs_hz);
-    let ov = (seg.overlap_s * fs_hz).round() as usize;
+    let ov = seg.overlap_samples(fs_hz);
     let mut out = vec![0.0; n];
     // Without overlap the bounds tile the signal, so every weight is 1 and the weighted
     // sum and division below reduce to 0 + v: no weight series is needed.
     let mut weight = if ov > 0 { vec![0.0; n] } else { Vec::new() };
     let mut segments = Vec::with_capacity(bounds.len());
     for (&(start, len), (a, b)) in bounds.iter().zip(seg.windows(n, fs_hz)) {
-        let (y, detail) = f(&signal[a..b])?;
-        if y.len() != b - a {
-            return Err(Error::Input(format!(
-                "de-noiser returned {} samples for a segment of {}",
-                y.len(),
-                b - a
-            )));
-        }
+        let (y, detail) = checked(&signal[a..b], &mut f)?;
         if ov == 0 {
             for (o, &v) in out[a..b].iter_mut().zip(&y) {
                 *o += v;

@@ -171,11 +171,35 @@ impl NavAccumulator {
 
 /// Root-mean-square difference of two equally long signals.
 pub fn rmse(a: &[f64], b: &[f64]) -> f64 {
-    if a.is_empty() {
-        return 0.0;
+    let mut r = RmseAcc::default();
+    r.push(a, b);
+    r.finish()
+}
+
+/// The RMSE of a signal taken piece by piece, summed in sample order (so pieces give
+/// the bits of one pass over the whole signal).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RmseAcc {
+    sum: f64,
+    n: usize,
+}
+
+impl RmseAcc {
+    /// Take in samples `a` against their references `b` (as many as `a`).
+    pub fn push(&mut self, a: &[f64], b: &[f64]) {
+        for (x, y) in a.iter().zip(b) {
+            self.sum += (x - y) * (x - y);
+        }
+        self.n += a.len();
     }
-    let s: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-    (s / a.len() as f64).sqrt()
+
+    /// √(Σ(a − b)²/n); 0 for no samples.
+    pub fn finish(&self) -> f64 {
+        if self.n == 0 {
+            return 0.0;
+        }
+        (self.sum / self.n as f64).sqrt()
+    }
 }
 
 /// Improvement of `method` over `baseline` in percent: (baseline − method)/baseline·100.

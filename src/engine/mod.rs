@@ -3,6 +3,7 @@
 //! resume, sharding and merging (docs/design.md §1, §9).
 
 pub mod metrics;
+pub mod navigate;
 pub mod registry;
 pub mod runner;
 pub mod store;

@@ -9,19 +9,18 @@ use crate::axis::Axis;
 use crate::denoise::{AxisMethods, Compensate, NavFrame, SegmentReport, compensate};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
-use crate::engine::metrics::{
-    EpochError, NavAccumulator, NavMetrics, epoch_error, improvement_pct, rmse,
-};
+use crate::engine::metrics::{EpochError, NavMetrics, RmseAcc, improvement_pct};
+use crate::engine::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut};
+pub use crate::engine::navigate::{Series, SeriesPart};
 use crate::engine::registry::RUN_METRICS;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
 use crate::io::{Column, Table};
 use crate::kf;
 use crate::motion::{self, Reference};
-use crate::nav::{self, NavState};
+use crate::nav::NavState;
 use crate::scenario::Scenario;
 use crate::sensors::{self, ErrorModel};
-use std::ops::Range;
 
 /// Everything that is the same for all runs of a scenario, computed once.
 pub struct Prepared {
@@ -146,8 +145,8 @@ impl Prepared {
         self.run_streaming(seed, run, None)
     }
 
-    /// [`Prepared::run`], handing a kept run's series of each method to `sink` as soon as
-    /// the method is done (and not keeping it), so at most one method's series is held.
+    /// [`Prepared::run`], handing a kept run's series to `sink` piece by piece as they
+    /// are made (and not keeping them), so no method's output or series is held whole.
     pub fn run_streaming(
         &self,
         seed: u64,
@@ -166,222 +165,136 @@ impl Prepared {
             keep: self.keeps_series(run),
         };
         let mut methods = Vec::with_capacity(self.methods.len());
-        for (mi, m) in self.methods.iter().enumerate() {
-            let mut r = self.method_run(m, &noisy, &ctx)?;
-            if let Some(sink) = sink.as_deref_mut()
-                && let Some(s) = r.series.take()
-            {
-                sink(mi, s)?;
-            }
-            methods.push(r);
+        for mi in 0..self.methods.len() {
+            methods.push(self.method_run(mi, &noisy, &ctx, sink.as_deref_mut())?);
         }
         Ok(RunOutput { run, methods })
     }
 
-    /// One method on this run's noise: de-noise, navigate, measure.
+    /// One method on this run's noise: de-noise, navigate, measure, block by block.
     fn method_run(
         &self,
-        m: &AxisMethods,
+        mi: usize,
         noisy: &ImuSeries,
         ctx: &RunContext,
+        mut sink: Option<&mut SeriesSink>,
     ) -> Result<MethodRun> {
+        let m = &self.methods[mi];
         let reference = ctx.reference;
-        let (imu, reports, solved) = self.denoised(m, noisy, reference)?;
-        let fos_terms = term_rows(&reports);
-        let rmse = std::array::from_fn(|i| rmse(&imu.axes[i], &reference.imu.axes[i]));
-        let nav = match ctx.gps {
-            None => self.free_inertial(ctx, &imu, solved.as_deref()),
-            Some((cfg, fixes)) => self.filtered(ctx, cfg, fixes, &imu),
+        // A kept run's pieces go to the sink, or into the run's output without one.
+        let mut kept = (ctx.keep && sink.is_none()).then(|| Series::empty(noisy.fs_hz));
+        let mut to_out = |part: SeriesPart<'_>| match (sink.as_deref_mut(), kept.as_mut()) {
+            (Some(sink), _) => sink(mi, part),
+            (None, Some(k)) => {
+                k.push(part);
+                Ok(())
+            }
+            (None, None) => Ok(()),
         };
-        let whole = nav.whole;
-        let series = ctx.keep.then_some(Series {
-            positions: nav.positions,
-            errors: nav.errors,
-            outage_errors: nav.outage_series,
-            signals: imu,
+        let mut out: Option<&mut PartOut> = if ctx.keep { Some(&mut to_out) } else { None };
+        let inputs = ctx.gps.map(|(cfg, fixes)| kf::AidedRun {
+            earth: &self.earth,
+            cfg,
+            model: &self.model,
+            init_true: &reference.states[0],
+            fixes,
+            outages: &self.outages,
+            seed: ctx.seed,
+            run: ctx.run,
         });
+        let mut rmse = [RmseAcc::default(); 6];
+        let mut take =
+            |k0: usize, block: [&[f64]; 6], nav: &mut Nav, out: &mut Option<&mut PartOut>| {
+                for ((r, b), y) in rmse.iter_mut().zip(block).zip(&reference.imu.axes) {
+                    r.push(b, &y[k0..k0 + b.len()]);
+                }
+                nav.feed(k0, block);
+                if let Some(out) = out.as_deref_mut() {
+                    let t_s = &noisy.t_s[k0..k0 + block[0].len()];
+                    out(SeriesPart::Signals {
+                        k0,
+                        t_s,
+                        axes: block,
+                    })?;
+                    nav.flush(WRITE_SLICE_ROWS, out)?;
+                }
+                Ok::<(), Error>(())
+            };
+        let compensated = self.compensated(m, noisy, reference)?;
+        let solved = compensated
+            .as_ref()
+            .filter(|_| m.compensate == Compensate::Nav)
+            .map(|c| c.advanced.as_slice());
+        let mut nav = self.nav(ctx, inputs.as_ref(), noisy, solved);
+        let reports = match &compensated {
+            Some(c) => {
+                let whole = std::array::from_fn(|i| c.imu.axes[i].as_slice());
+                take(0, whole, &mut nav, &mut out)?;
+                c.reports.clone()
+            }
+            None => m.apply_blocks(noisy, |k0, block| take(k0, block, &mut nav, &mut out))?,
+        };
+        let navd = nav.finish(out)?;
         Ok(MethodRun {
-            whole,
-            outages: nav.outages,
-            rmse,
-            fos_terms,
-            series,
-            kf: nav.kf,
+            whole: navd.whole,
+            outages: navd.outages,
+            rmse: rmse.map(|r| r.finish()),
+            fos_terms: term_rows(&reports),
+            series: kept,
+            kf: navd.kf.map(|(s, sigma)| KfStats {
+                mean_nis: s.mean_nis,
+                updates: s.updates,
+                outage_end_horiz_sigma_m: sigma,
+            }),
         })
     }
 
-    /// The method's output, its segment reports and, with `compensate = "nav"`, the
-    /// solution the compensation already mechanized from the initial state (reused by
-    /// the metric pass).
-    fn denoised(
+    /// With a compensation, the method's whole output (and with `compensate = "nav"` the
+    /// solution it already mechanized, reused by the metric pass); `None` without one,
+    /// the output then coming block by block.
+    fn compensated(
         &self,
         m: &AxisMethods,
         noisy: &ImuSeries,
         reference: &Reference,
-    ) -> Result<Denoised> {
+    ) -> Result<Option<compensate::Compensated>> {
         let frame = NavFrame {
             earth: &self.earth,
             initial: &reference.states[0],
             reference: &reference.states,
         };
-        if m.compensate == Compensate::Nav {
-            let c = compensate::with_nav(m, noisy, &frame)?;
-            Ok((c.imu, c.reports, Some(c.advanced)))
-        } else {
-            let (imu, reports) = m.apply(noisy, Some(&frame))?;
-            Ok((imu, reports, None))
-        }
+        Ok(match m.compensate {
+            Compensate::None => None,
+            Compensate::Nav => Some(compensate::with_nav(m, noisy, &frame)?),
+            Compensate::Reference => Some(compensate::with_reference(m, noisy, &frame)?),
+        })
     }
 
-    /// Free-inertial errors of the whole run, and of each outage window mechanized again
-    /// from the reference at its start.
-    fn free_inertial(
-        &self,
-        ctx: &RunContext,
-        imu: &ImuSeries,
-        solved: Option<&[NavState]>,
-    ) -> Navigated {
-        let (reference, keep) = (ctx.reference, ctx.keep);
-        // Positions come from the same mechanization pass, for kept runs only.
-        let mut whole = Trace::new(keep, keep, imu.len() + 1);
-        match solved {
-            Some(states) => {
-                for (k, s) in states.iter().enumerate() {
-                    whole.push(epoch_error(&self.earth, &reference.states[k], s), s);
-                }
-            }
-            None => self.trace(reference, &reference.states[0], imu, 0, &mut whole),
-        }
-        let mut nav = Navigated::new(whole, None);
-        for &(k0, k1) in &self.outages {
-            let mut window = Trace::new(keep, false, k1 - k0 + 1);
-            let init = &reference.states[k0];
-            self.trace(reference, init, &imu.slice(k0..k1), k0, &mut window);
-            nav.outages.push(window.acc.finish());
-            if keep {
-                nav.outage_series.push(window.errors);
-            }
-        }
-        nav
-    }
-
-    /// Errors of the INS/GPS filter solution; each outage window is a stretch of it.
-    fn filtered(
-        &self,
-        ctx: &RunContext,
-        cfg: &kf::GpsConfig,
-        fixes: &[kf::GpsFix],
-        imu: &ImuSeries,
-    ) -> Navigated {
-        let (whole, outages, stats) = self.aided(ctx, cfg, fixes, imu);
-        let mut nav = Navigated::new(whole, Some(stats));
-        nav.outages = outages.into_iter().map(NavAccumulator::finish).collect();
-        if ctx.keep {
-            for &(k0, k1) in &self.outages {
-                nav.outage_series.push(nav.errors[k0..=k1].to_vec());
-            }
-        }
-        nav
-    }
-
-    /// Mechanize `imu` from `init` (reference epoch `k0`) and compare every epoch with
-    /// the reference, into `out`.
-    fn trace(
-        &self,
-        reference: &Reference,
-        init: &NavState,
-        imu: &ImuSeries,
-        k0: usize,
-        out: &mut Trace,
-    ) {
-        nav::mechanize_each(&self.earth, init, imu, |k, s| {
-            out.push(epoch_error(&self.earth, &reference.states[k0 + k], s), s);
-        });
-    }
-
-    /// Run `imu` through the closed-loop INS/GPS filter with GPS withheld in the outage
-    /// windows: the whole run's trace, each window's metrics (epochs k0..=k1), the
-    /// filter's statistics.
-    fn aided(
-        &self,
-        ctx: &RunContext,
-        cfg: &kf::GpsConfig,
-        fixes: &[kf::GpsFix],
-        imu: &ImuSeries,
-    ) -> (Trace, Vec<NavAccumulator>, KfStats) {
-        let reference = ctx.reference;
-        let mut whole = Trace::new(ctx.keep, ctx.keep, imu.len() + 1);
-        let mut windows = vec![NavAccumulator::default(); self.outages.len()];
-        let mut end_sigma = vec![0.0; self.outages.len()];
-        let inputs = kf::AidedRun {
+    /// The navigation stage of a method: the filter with fixes, free-inertial without.
+    fn nav<'a>(
+        &'a self,
+        ctx: &RunContext<'a>,
+        inputs: Option<&'a kf::AidedRun<'a>>,
+        noisy: &ImuSeries,
+        solved: Option<&'a [NavState]>,
+    ) -> Nav<'a> {
+        let c = NavCtx {
             earth: &self.earth,
-            cfg,
-            model: &self.model,
-            init_true: &reference.states[0],
-            imu,
-            fixes,
+            reference: &ctx.reference.states,
             outages: &self.outages,
-            seed: ctx.seed,
-            run: ctx.run,
+            keep: ctx.keep,
+            dt: noisy.dt(),
         };
-        let summary = kf::run(&inputs, |e| {
-            let err = epoch_error(&self.earth, &reference.states[e.k], e.state);
-            for (i, &(k0, k1)) in self.outages.iter().enumerate() {
-                if (k0..=k1).contains(&e.k) {
-                    windows[i].push(&err);
-                }
-                if e.k == k1 {
-                    end_sigma[i] = (e.p[(0, 0)] + e.p[(1, 1)]).sqrt();
-                }
-            }
-            whole.push(err, e.state);
-        });
-        let stats = KfStats {
-            mean_nis: summary.mean_nis,
-            updates: summary.updates,
-            outage_end_horiz_sigma_m: end_sigma,
-        };
-        (whole, windows, stats)
-    }
-}
-
-/// One trajectory's errors taken epoch by epoch: its metrics always; its error and
-/// position series only when asked (kept runs), so other runs hold no per-epoch data.
-struct Trace {
-    acc: NavAccumulator,
-    errors: Vec<EpochError>,
-    positions: Vec<(f64, f64, f64)>,
-    keep_errors: bool,
-    keep_positions: bool,
-}
-
-impl Trace {
-    /// An empty trace of about `epochs` epochs.
-    fn new(keep_errors: bool, keep_positions: bool, epochs: usize) -> Trace {
-        let cap = |keep: bool| if keep { epochs } else { 0 };
-        Trace {
-            acc: NavAccumulator::default(),
-            errors: Vec::with_capacity(cap(keep_errors)),
-            positions: Vec::with_capacity(cap(keep_positions)),
-            keep_errors,
-            keep_positions,
-        }
-    }
-
-    /// Take in one epoch: its errors and the estimated state they came from.
-    fn push(&mut self, e: EpochError, s: &NavState) {
-        self.acc.push(&e);
-        if self.keep_errors {
-            self.errors.push(e);
-        }
-        if self.keep_positions {
-            self.positions.push((s.lat_rad, s.lon_rad, s.h_m));
+        match inputs {
+            Some(inputs) => Nav::Filtered(Filtered::new(c, inputs, noisy.len(), noisy.fs_hz)),
+            None => Nav::Free(FreeInertial::new(c, solved)),
         }
     }
 }
 
-/// Takes the series of method `mi` of a kept run (see [`Prepared::run_streaming`]).
-pub type SeriesSink<'a> = dyn FnMut(usize, Series) -> Result<()> + Send + 'a;
+/// Takes the pieces of the series of method `mi` of a kept run as they are made (see
+/// [`Prepared::run_streaming`]).
+pub type SeriesSink<'a> = dyn FnMut(usize, SeriesPart<'_>) -> Result<()> + Send + 'a;
 
 /// What every method of one run shares.
 struct RunContext<'a> {
@@ -443,47 +356,6 @@ pub struct FosRow {
     pub synthesized: bool,
     /// Why the search of this segment stopped (snake_case), if the method searches.
     pub stop: Option<&'static str>,
-}
-
-/// Per-epoch series kept for chosen runs.
-#[derive(Debug, Clone)]
-pub struct Series {
-    /// Mechanized positions (lat rad, lon rad, h m) at each epoch.
-    pub positions: Vec<(f64, f64, f64)>,
-    /// Whole-run errors at each epoch.
-    pub errors: Vec<EpochError>,
-    /// Errors in each outage window.
-    pub outage_errors: Vec<Vec<EpochError>>,
-    /// The method's output signals.
-    pub signals: ImuSeries,
-}
-
-/// A method's output, its per-axis segment reports, and the solution a `nav`
-/// compensation mechanized on the way.
-type Denoised = (ImuSeries, Vec<Vec<SegmentReport>>, Option<Vec<NavState>>);
-
-/// One method's navigation errors in one run: whole-run and outage metrics; the series
-/// (whole run, positions, outage windows) for kept runs only.
-struct Navigated {
-    whole: NavMetrics,
-    errors: Vec<EpochError>,
-    positions: Vec<(f64, f64, f64)>,
-    outages: Vec<NavMetrics>,
-    outage_series: Vec<Vec<EpochError>>,
-    kf: Option<KfStats>,
-}
-
-impl Navigated {
-    fn new(whole: Trace, kf: Option<KfStats>) -> Navigated {
-        Navigated {
-            whole: whole.acc.finish(),
-            errors: whole.errors,
-            positions: whole.positions,
-            outages: Vec::new(),
-            outage_series: Vec::new(),
-            kf,
-        }
-    }
 }
 
 /// Filter diagnostics of one method in one run (`outage_mode = "kf"`).
@@ -578,9 +450,12 @@ pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Ta
             (0, _) => runs_row(&mut t, &c),
             (1, _) => outage_rows(&mut t, &c),
             (FOS_TERMS, _) => fos_term_rows(&mut t, &c),
-            (ERRORS, Some(s)) => error_rows(&mut t, s, &c.series(), 0..s.errors.len()),
-            (OUTAGE_ERRORS, Some(s)) => outage_error_rows(&mut t, s, &c.series()),
-            (SIGNALS, Some(s)) => signal_rows(&mut t, s, &c.series(), 0..s.signals.len()),
+            (ERRORS, Some(s)) => error_rows(&mut t, (0, &s.errors, &s.positions), &c.series()),
+            (OUTAGE_ERRORS, Some(s)) => outage_error_rows(&mut t, &s.outage_errors, &c.series()),
+            (SIGNALS, Some(s)) => {
+                let axes = std::array::from_fn(|i| s.signals.axes[i].as_slice());
+                signal_rows(&mut t, &s.signals.t_s, axes, &c.series())
+            }
             _ => {}
         }
     }
@@ -617,9 +492,9 @@ pub fn table_slices(
     Ok(())
 }
 
-/// The rows of table `which` (one of [`SERIES_TABLES`]) of one method's series, handed
-/// to `emit` in pieces of at most [`WRITE_SLICE_ROWS`] per-epoch rows (the outage
-/// windows, short, in one piece).
+/// The rows of table `which` (one of [`SERIES_TABLES`]) of one method's whole series,
+/// handed to `emit` in pieces of at most [`WRITE_SLICE_ROWS`] per-epoch rows (the outage
+/// windows, short, in one piece), as [`part_table`] makes them.
 pub fn series_slices(
     s: &Series,
     c: &SeriesCtx,
@@ -627,9 +502,7 @@ pub fn series_slices(
     mut emit: impl FnMut(Table) -> Result<()>,
 ) -> Result<()> {
     if which == OUTAGE_ERRORS {
-        let mut t = TableBuilder::default();
-        outage_error_rows(&mut t, s, c);
-        return emit(t.finish());
+        return emit(part_table(&SeriesPart::OutageErrors(&s.outage_errors), c).1);
     }
     let n = if which == ERRORS {
         s.errors.len()
@@ -637,16 +510,48 @@ pub fn series_slices(
         s.signals.len()
     };
     for a in (0..n).step_by(WRITE_SLICE_ROWS) {
-        let rows = a..(a + WRITE_SLICE_ROWS).min(n);
-        let mut t = TableBuilder::default();
-        if which == ERRORS {
-            error_rows(&mut t, s, c, rows);
+        let r = a..(a + WRITE_SLICE_ROWS).min(n);
+        let part = if which == ERRORS {
+            SeriesPart::Errors {
+                k0: a,
+                errors: &s.errors[r.clone()],
+                positions: &s.positions[r],
+            }
         } else {
-            signal_rows(&mut t, s, c, rows);
-        }
-        emit(t.finish())?;
+            SeriesPart::Signals {
+                k0: a,
+                t_s: &s.signals.t_s[r.clone()],
+                axes: std::array::from_fn(|i| &s.signals.axes[i][r.clone()]),
+            }
+        };
+        emit(part_table(&part, c).1)?;
     }
     Ok(())
+}
+
+/// The rows one piece of a kept method run's series adds, and the index in [`TABLES`]
+/// of the table they belong to.
+pub fn part_table(part: &SeriesPart, c: &SeriesCtx) -> (usize, Table) {
+    let mut t = TableBuilder::default();
+    let which = match *part {
+        SeriesPart::Errors {
+            k0,
+            errors,
+            positions,
+        } => {
+            error_rows(&mut t, (k0, errors, positions), c);
+            ERRORS
+        }
+        SeriesPart::Signals { t_s, axes, .. } => {
+            signal_rows(&mut t, t_s, axes, c);
+            SIGNALS
+        }
+        SeriesPart::OutageErrors(o) => {
+            outage_error_rows(&mut t, o, c);
+            OUTAGE_ERRORS
+        }
+    };
+    (which, t.finish())
 }
 
 /// What the per-epoch rows of one method's series need besides the series.
@@ -793,13 +698,15 @@ fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx) {
     }
 }
 
-/// Epochs `rows` of the navigation errors and positions of one kept method run.
-fn error_rows(errors: &mut TableBuilder, s: &Series, c: &SeriesCtx, rows: Range<usize>) {
+/// Epochs `k0..` of the navigation errors and positions of one kept method run.
+type ErrorPiece<'a> = (usize, &'a [EpochError], &'a [(f64, f64, f64)]);
+
+/// The rows of epochs `k0..` of the navigation errors and positions of one kept method run.
+fn error_rows(errors: &mut TableBuilder, (k0, e, pos): ErrorPiece, c: &SeriesCtx) {
     let SeriesCtx { p, run, mi } = *c;
     let dt = p.dt();
     let label = &p.methods[mi].label;
-    let (e, pos) = (&s.errors[rows.clone()], &s.positions[rows.clone()]);
-    for (k, (e, pos)) in (rows.start..).zip(e.iter().zip(pos)) {
+    for (k, (e, pos)) in (k0..).zip(e.iter().zip(pos)) {
         let t = &mut *errors;
         t.int("run", run as i64);
         t.str("method", label);
@@ -819,11 +726,11 @@ fn error_rows(errors: &mut TableBuilder, s: &Series, c: &SeriesCtx, rows: Range<
 }
 
 /// The per-epoch errors inside each outage window of one kept method run.
-fn outage_error_rows(outage_errors: &mut TableBuilder, s: &Series, c: &SeriesCtx) {
+fn outage_error_rows(outage_errors: &mut TableBuilder, windows: &[Vec<EpochError>], c: &SeriesCtx) {
     let SeriesCtx { p, run, mi } = *c;
     let dt = p.dt();
     let label = &p.methods[mi].label;
-    for (oi, series) in s.outage_errors.iter().enumerate() {
+    for (oi, series) in windows.iter().enumerate() {
         let k0 = p.outages[oi].0;
         for (k, e) in series.iter().enumerate() {
             let t = &mut *outage_errors;
@@ -838,17 +745,17 @@ fn outage_error_rows(outage_errors: &mut TableBuilder, s: &Series, c: &SeriesCtx
     }
 }
 
-/// Samples `rows` of the de-noised IMU of one kept method run.
-fn signal_rows(signals: &mut TableBuilder, s: &Series, c: &SeriesCtx, rows: Range<usize>) {
+/// Samples of the de-noised IMU of one kept method run (times `t_s`, six `axes`).
+fn signal_rows(signals: &mut TableBuilder, t_s: &[f64], axes: [&[f64]; 6], c: &SeriesCtx) {
     let SeriesCtx { p, run, mi } = *c;
     let label = &p.methods[mi].label;
-    for k in rows {
+    for (k, &t_k) in t_s.iter().enumerate() {
         let t = &mut *signals;
         t.int("run", run as i64);
         t.str("method", label);
-        t.f("t_s", s.signals.t_s[k]);
+        t.f("t_s", t_k);
         for axis in Axis::ALL {
-            t.f(axis.column(), s.signals.axis(axis)[k]);
+            t.f(axis.column(), axes[axis.index()][k]);
         }
         t.end_row();
     }

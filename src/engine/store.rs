@@ -23,7 +23,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::runner::{
-    Prepared, SERIES_TABLES, Series, SeriesCtx, TABLES, series_slices, table_slices,
+    Prepared, SERIES_TABLES, SeriesCtx, SeriesPart, TABLES, part_table, table_slices,
 };
 use super::summary;
 use crate::error::{Error, Result};
@@ -268,32 +268,31 @@ impl<'a> SeriesFiles<'a> {
         }
     }
 
-    /// Append the series of method `mi` to the run's files.
-    fn write(&mut self, mi: usize, s: &Series) -> Result<()> {
+    /// Append one piece of the series of method `mi` to the run's file of its table.
+    fn write(&mut self, mi: usize, part: SeriesPart<'_>) -> Result<()> {
         let (j, run) = self.at;
         let c = SeriesCtx {
             p: self.prepared,
             run,
             mi,
         };
-        for (slot, which) in self.writers.iter_mut().zip(SERIES_TABLES) {
-            let path = series_file(self.out, j, run, TABLES[which]);
-            series_slices(s, &c, which, |t| {
-                if t.n_rows() == 0 {
-                    return Ok(());
-                }
-                let w = match slot.as_mut() {
-                    Some(w) => w,
-                    None => slot.insert(TableWriter::create_intermediate(
-                        &path,
-                        t.schema(),
-                        self.meta,
-                    )?),
-                };
-                w.write(&t)
-            })?;
+        let (which, t) = part_table(&part, &c);
+        if t.n_rows() == 0 {
+            return Ok(());
         }
-        Ok(())
+        let slot = SERIES_TABLES
+            .iter()
+            .position(|&w| w == which)
+            .expect("a series piece belongs to a series table");
+        let w = match self.writers[slot].as_mut() {
+            Some(w) => w,
+            None => self.writers[slot].insert(TableWriter::create_intermediate(
+                &series_file(self.out, j, run, TABLES[which]),
+                t.schema(),
+                self.meta,
+            )?),
+        };
+        w.write(&t)
     }
 
     /// Close the files (each appears only now, so a killed run leaves none half-written).
@@ -574,7 +573,7 @@ fn compute_runs(
         .par_iter()
         .map(|&r| {
             let mut files = SeriesFiles::new(prepared, out, (j, r), &meta);
-            let mut sink = |mi: usize, s: Series| files.write(mi, &s);
+            let mut sink = |mi: usize, part: SeriesPart<'_>| files.write(mi, part);
             let o = prepared.run_streaming(seed, r, Some(&mut sink))?;
             files.finish()?;
             bar.inc(1);

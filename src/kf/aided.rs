@@ -59,9 +59,7 @@ pub struct AidedRun<'a> {
     pub model: &'a ErrorModel,
     /// The true initial state.
     pub init_true: &'a NavState,
-    /// The IMU series to mechanize.
-    pub imu: &'a ImuSeries,
-    /// GPS fixes; `k` are epoch indices of `imu`.
+    /// GPS fixes; `k` are epoch indices of the IMU series.
     pub fixes: &'a [GpsFix],
     /// Outage windows (k0, k1] of epochs, see [`in_outage`].
     pub outages: &'a [(usize, usize)],
@@ -71,17 +69,18 @@ pub struct AidedRun<'a> {
     pub run: u64,
 }
 
-/// Run the closed-loop filter over `inp.imu` from the true initial state `inp.init_true`.
+/// Run the closed-loop filter over `imu` from the true initial state `inp.init_true`.
 ///
 /// The start is `init_true` plus an error drawn from the initial covariance
 /// (GPS-domain stream [`gps::stream::INITIAL`] of (seed, run), so every method
 /// of a run starts with the same error) unless `perturb_initial` is false.
 /// `fixes[j].k` are epoch indices of this series; fixes with [`in_outage`] are
 /// withheld. `f` sees every epoch.
-pub fn run(inp: &AidedRun, mut f: impl FnMut(&AidedEpoch)) -> AidedSummary {
-    let mut l = AidedLoop::new(inp);
-    for k in 0..=inp.imu.len() {
-        l.epoch(k, &mut f);
+pub fn run(inp: &AidedRun, imu: &ImuSeries, mut f: impl FnMut(&AidedEpoch)) -> AidedSummary {
+    let mut l = Aided::new(inp, imu.len(), imu.fs_hz);
+    l.epoch(0, None, &mut f);
+    for i in 0..imu.len() {
+        l.epoch(i + 1, Some((imu.gyro(i), imu.acc(i))), &mut f);
     }
     l.finish()
 }
@@ -116,8 +115,9 @@ fn initial_state(inp: &AidedRun) -> NavState {
     state
 }
 
-/// The state of an aided run between epochs.
-struct AidedLoop<'a> {
+/// The state of an aided run between epochs, fed one IMU sample at a time (so the
+/// samples need not be held as a whole series).
+pub struct Aided<'a> {
     inp: &'a AidedRun<'a>,
     noise: ImuNoise,
     ekf: ErrorStateEkf,
@@ -131,47 +131,53 @@ struct AidedLoop<'a> {
     summary: AidedSummary,
     nis_sum: f64,
     next_fix: usize,
+    n: usize,
 }
 
-impl<'a> AidedLoop<'a> {
-    fn new(inp: &'a AidedRun<'a>) -> Self {
+impl<'a> Aided<'a> {
+    /// The filter at its start, for a series of `n` samples at `fs_hz`.
+    pub fn new(inp: &'a AidedRun<'a>, n: usize, fs_hz: f64) -> Self {
         let cfg = inp.cfg;
         let noise = ImuNoise::from_model(inp.model);
         let ekf = ErrorStateEkf::new(&cfg.filter, noise, *inp.earth);
         let state = initial_state(inp);
         let m_prop = match cfg.filter.propagation_hz {
-            Some(hz) => steps_per_propagation(inp.imu.fs_hz, hz),
+            Some(hz) => steps_per_propagation(fs_hz, hz),
             None => 1,
         };
-        AidedLoop {
+        Aided {
             inp,
             noise,
             ekf,
             state,
             bias: [0.0; 6],
             acc: StepAccum::new(&state),
-            dt: inp.imu.dt(),
+            dt: 1.0 / fs_hz,
             m_prop,
             pos_var: cfg.position_sigma_m().map(|s| s * s),
             vel_var: cfg.velocity_sigma_mps.powi(2),
             summary: AidedSummary::default(),
             nis_sum: 0.0,
             next_fix: 0,
+            n,
         }
     }
 
-    /// Epoch `k`: the IMU step into it, a propagation if one is due, the GPS
-    /// update if a usable fix falls on it, then `f`.
-    fn epoch(&mut self, k: usize, f: &mut impl FnMut(&AidedEpoch)) {
-        let inp = self.inp;
-        let n = inp.imu.len();
-        if k > 0 {
-            let (earth, imu) = (inp.earth, inp.imu);
+    /// Epoch `k`: the step over sample k − 1 (`sample`, gyro and accelerometer, given
+    /// for k > 0), a propagation if one is due, the GPS update if a usable fix falls
+    /// on it, then `f`.
+    pub fn epoch(
+        &mut self,
+        k: usize,
+        sample: Option<([f64; 3], [f64; 3])>,
+        f: &mut impl FnMut(&AidedEpoch),
+    ) {
+        let n = self.n;
+        if let Some((g, a)) = sample {
             mech::step(
-                earth,
+                self.inp.earth,
                 &mut self.state,
-                imu,
-                k - 1,
+                (g, a),
                 &self.bias,
                 self.dt,
                 &mut self.acc,
@@ -269,7 +275,8 @@ impl<'a> AidedLoop<'a> {
         self.ekf.update(&z, &h, &r)
     }
 
-    fn finish(mut self) -> AidedSummary {
+    /// The run's summary, after the last epoch.
+    pub fn finish(mut self) -> AidedSummary {
         if self.summary.updates > 0 {
             self.summary.mean_nis = self.nis_sum / self.summary.updates as f64;
         }

@@ -8,7 +8,6 @@ use nalgebra::{Matrix3, Vector3};
 use super::filter::{ATT, BA, BG, Interval, POS, Update, VEL};
 use super::gps;
 use crate::earth::Earth;
-use crate::imu::ImuSeries;
 use crate::nav::{self, NavState, so3};
 
 /// Sums over the IMU steps since the last covariance propagation.
@@ -67,14 +66,11 @@ pub(crate) fn steps_per_propagation(fs: f64, hz: f64) -> usize {
 pub(crate) fn step(
     earth: &Earth,
     state: &mut NavState,
-    imu: &ImuSeries,
-    i: usize,
+    (g, a): ([f64; 3], [f64; 3]),
     bias: &[f64; 6],
     dt: f64,
     acc: &mut StepAccum,
 ) -> [f64; 3] {
-    let g = imu.gyro(i);
-    let a = imu.acc(i);
     let gc = [g[0] - bias[0], g[1] - bias[1], g[2] - bias[2]];
     let ac = [a[0] - bias[3], a[1] - bias[4], a[2] - bias[5]];
     let s1 = nav::step(earth, state, gc, ac, dt);

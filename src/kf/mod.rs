@@ -20,6 +20,6 @@ pub mod filter;
 pub mod gps;
 pub(crate) mod mech;
 
-pub use aided::{AidedEpoch, AidedRun, AidedSummary, in_outage, nav_error, run};
+pub use aided::{Aided, AidedEpoch, AidedRun, AidedSummary, in_outage, nav_error, run};
 pub use filter::{ErrorStateEkf, FilterConfig, N_STATES, Update};
 pub use gps::{GpsConfig, GpsFix, simulate};

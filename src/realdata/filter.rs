@@ -213,8 +213,7 @@ impl<'a> Pass<'a> {
         let gc = mech::step(
             &setup.earth,
             &mut self.state,
-            self.imu,
-            i,
+            (self.imu.gyro(i), self.imu.acc(i)),
             &self.bias,
             self.dt,
             &mut self.acc,
