@@ -2,7 +2,10 @@
 
 use insbench::axis::Axis;
 use insbench::imu::ImuSeries;
-use insbench::sensors::{ErrorModel, ImuErrorConfig, corrupt, corrupt_many, corrupt_with_truth};
+use insbench::sensors::{
+    ErrorModel, ImuErrorConfig, Noise, corrupt, corrupt_many, corrupt_with_truth,
+};
+use proptest::prelude::*;
 
 /// Every random term on (white, GM, per-run turn-on bias, RRW) plus the deterministic ones.
 fn all_terms() -> ErrorModel {
@@ -138,4 +141,29 @@ fn stream_layout_is_the_documented_one() {
         .map(|_| rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut rng))
         .collect();
     assert_eq!(s.axis(Axis::AccY), want.as_slice());
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// The noise made block by block, cut anywhere, is the noise made in one piece.
+    #[test]
+    fn blocks_of_any_sizes_give_the_bits_of_one_piece(
+        cuts in proptest::collection::vec(0usize..9000, 0..12),
+        run in 0u64..4,
+    ) {
+        let (m, r) = (all_terms(), reference());
+        let whole = corrupt(&m, &r, 42, run);
+        let mut cuts = cuts;
+        cuts.push(0);
+        cuts.push(r.len());
+        cuts.sort_unstable();
+        let mut blocks = ImuSeries::zeros(r.fs_hz, 0.0, r.len());
+        let mut noise = Noise::new(&m, &r, 42, run);
+        for w in cuts.windows(2) {
+            let [a, b, c, d, e, f] = &mut blocks.axes;
+            noise.fill([a, b, c, d, e, f].map(|v| &mut v[w[0]..w[1]]), None);
+        }
+        prop_assert_eq!(bits(&blocks), bits(&whole));
+    }
 }

@@ -2,12 +2,14 @@
 //! ỹ = (1 + s)·y + m·(cross-axis) + b₀ + b_GM(t) + b_RW(t) + w(t), then
 //! saturation at the input range, then quantisation of the increment.
 
+use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
+use super::gauss_markov::GaussMarkov;
 use super::model::{AxisErrors, ErrorModel};
+use super::random_walk;
 use super::streams::{self, Term};
-use super::{random_walk, white};
 use crate::axis::Axis;
 use crate::imu::ImuSeries;
 
@@ -32,8 +34,7 @@ pub fn corrupt_with_truth(
     (noisy, bias.expect("bias kept when asked"))
 }
 
-/// The noisy series and, if `keep_bias`, the bias series; without it one axis's bias
-/// at a time is held (in one reused buffer), not six.
+/// The noisy series and, if `keep_bias`, the bias series, in one block of a [`Noise`].
 fn corrupt_keeping(
     model: &ErrorModel,
     reference: &ImuSeries,
@@ -42,7 +43,6 @@ fn corrupt_keeping(
     keep_bias: bool,
 ) -> (ImuSeries, Option<ImuSeries>) {
     let n = reference.len();
-    let dt = reference.dt();
     let zeros = || ImuSeries {
         fs_hz: reference.fs_hz,
         t_s: reference.t_s.clone(),
@@ -50,65 +50,132 @@ fn corrupt_keeping(
     };
     let mut noisy = zeros();
     let mut bias = keep_bias.then(zeros);
-    let mut scratch = Vec::new();
-    for axis in Axis::ALL {
-        let p = model.axis(axis);
-        let b = match bias.as_mut() {
-            Some(bias) => &mut bias.axes[axis.index()],
-            None => {
-                scratch.clear();
-                scratch.resize(n, 0.0);
-                &mut scratch
-            }
-        };
-        add_bias(b, p, dt, seed, run, axis);
-        let out = &mut noisy.axes[axis.index()];
-        let triad = if axis.is_gyro() { 0 } else { 3 };
-        let own = &reference.axes[axis.index()];
-        let c = axis.component();
-        for k in 0..n {
-            let mut y = (1.0 + p.scale_factor) * own[k] + b[k];
-            for j in 0..3 {
-                if j != c && p.misalignment[j] != 0.0 {
-                    y += p.misalignment[j] * reference.axes[triad + j][k];
-                }
-            }
-            out[k] = y;
-        }
-        if p.white_density > 0.0 {
-            let mut rng = streams::rng(seed, run, axis, Term::White);
-            white::add(out, p.white_sigma(reference.fs_hz), &mut rng);
-        }
-        if p.range.is_finite() {
-            for y in out.iter_mut() {
-                *y = y.clamp(-p.range, p.range);
-            }
-        }
-        if p.quantization > 0.0 {
-            quantize_increments(out, p.quantization, dt);
-        }
-    }
+    let mut noise = Noise::new(model, reference, seed, run);
+    noise.fill(slices(&mut noisy), bias.as_mut().map(slices));
     (noisy, bias)
 }
 
-/// Turn-on + Gauss–Markov + rate-random-walk bias of one axis, each from its own stream.
-fn add_bias(b: &mut [f64], p: &AxisErrors, dt: f64, seed: u64, run: u64, axis: Axis) {
-    let mut b0 = p.bias;
-    if p.bias_sigma > 0.0 {
-        let mut rng = streams::rng(seed, run, axis, Term::TurnOnBias);
-        let z: f64 = StandardNormal.sample(&mut rng);
-        b0 += p.bias_sigma * z;
+/// The six axes of `imu` as mutable slices.
+fn slices(imu: &mut ImuSeries) -> [&mut [f64]; 6] {
+    let [a, b, c, d, e, f] = &mut imu.axes;
+    [a, b, c, d, e, f].map(|v| v.as_mut_slice())
+}
+
+/// The errors of run `run` of master seed `seed` generated block by block, each source
+/// carried from one block to the next: blocks of any sizes give the samples
+/// [`corrupt`] gives (each source draws from its own stream, in sample order).
+pub struct Noise<'a> {
+    reference: &'a ImuSeries,
+    axes: [AxisNoise; 6],
+    k: usize,
+}
+
+/// The error sources of one axis and their states between samples.
+struct AxisNoise {
+    p: AxisErrors,
+    b0: f64,
+    gm: Option<(GaussMarkov, f64, ChaCha8Rng)>,
+    rw: Option<(f64, f64, ChaCha8Rng)>,
+    white: Option<(f64, ChaCha8Rng)>,
+    carry: f64,
+}
+
+impl AxisNoise {
+    /// The sources of `axis` at sample 0 (the turn-on bias and x₀ of the Gauss–Markov drawn).
+    fn new(p: AxisErrors, fs_hz: f64, seed: u64, run: u64, axis: Axis) -> Self {
+        let dt = 1.0 / fs_hz;
+        let rng = |term| streams::rng(seed, run, axis, term);
+        let mut b0 = p.bias;
+        if p.bias_sigma > 0.0 {
+            let z: f64 = StandardNormal.sample(&mut rng(Term::TurnOnBias));
+            b0 += p.bias_sigma * z;
+        }
+        let gm = p.gauss_markov(dt).map(|gm| {
+            let mut r = rng(Term::GaussMarkov);
+            let x0 = gm.start(p.gm_start, &mut r);
+            (gm, x0, r)
+        });
+        let rw =
+            (p.rrw > 0.0).then(|| (random_walk::step(p.rrw, dt), 0.0, rng(Term::RateRandomWalk)));
+        let white = (p.white_density > 0.0).then(|| (p.white_sigma(fs_hz), rng(Term::White)));
+        AxisNoise {
+            p,
+            b0,
+            gm,
+            rw,
+            white,
+            carry: 0.0,
+        }
     }
-    if b0 != 0.0 {
-        b.iter_mut().for_each(|v| *v += b0);
+
+    /// The bias of the next sample: turn-on + Gauss–Markov + rate random walk.
+    #[inline]
+    fn bias(&mut self) -> f64 {
+        let mut b = 0.0;
+        if self.b0 != 0.0 {
+            b += self.b0;
+        }
+        if let Some((gm, x, r)) = &mut self.gm {
+            b += *x;
+            *x = gm.next(*x, r);
+        }
+        if let Some((step, x, r)) = &mut self.rw {
+            b += *x;
+            *x = random_walk::next(*x, *step, r);
+        }
+        b
     }
-    if let Some(gm) = p.gauss_markov(dt) {
-        let mut rng = streams::rng(seed, run, axis, Term::GaussMarkov);
-        gm.add(b, p.gm_start, &mut rng);
+}
+
+impl<'a> Noise<'a> {
+    /// The errors of `model` on `reference` for run `run`, at sample 0.
+    pub fn new(model: &ErrorModel, reference: &'a ImuSeries, seed: u64, run: u64) -> Self {
+        let fs = reference.fs_hz;
+        Noise {
+            reference,
+            axes: Axis::ALL.map(|a| AxisNoise::new(*model.axis(a), fs, seed, run, a)),
+            k: 0,
+        }
     }
-    if p.rrw > 0.0 {
-        let mut rng = streams::rng(seed, run, axis, Term::RateRandomWalk);
-        random_walk::add(b, p.rrw, dt, &mut rng);
+
+    /// The next samples of every axis, as many as `out[0]` holds (the bias added, into
+    /// `bias` if given): ỹ = (1 + s)·y + m·(cross-axis) + b + w, saturated, quantised.
+    pub fn fill(&mut self, out: [&mut [f64]; 6], mut bias: Option<[&mut [f64]; 6]>) {
+        let len = out[0].len();
+        let r = self.reference;
+        let dt = r.dt();
+        for axis in Axis::ALL {
+            let i = axis.index();
+            let s = &mut self.axes[i];
+            let p = s.p;
+            let triad = if axis.is_gyro() { 0 } else { 3 };
+            let c = axis.component();
+            let own = &r.axes[i][self.k..self.k + len];
+            for (j, y) in out[i].iter_mut().enumerate() {
+                let b = s.bias();
+                if let Some(bias) = bias.as_mut() {
+                    bias[i][j] = b;
+                }
+                let mut v = (1.0 + p.scale_factor) * own[j] + b;
+                for m in 0..3 {
+                    if m != c && p.misalignment[m] != 0.0 {
+                        v += p.misalignment[m] * r.axes[triad + m][self.k + j];
+                    }
+                }
+                if let Some((sigma, rng)) = &mut s.white {
+                    let n: f64 = StandardNormal.sample(rng);
+                    v += *sigma * n;
+                }
+                if p.range.is_finite() {
+                    v = v.clamp(-p.range, p.range);
+                }
+                if p.quantization > 0.0 {
+                    v = quantize_one(v, p.quantization, dt, &mut s.carry);
+                }
+                *y = v;
+            }
+        }
+        self.k += len;
     }
 }
 
@@ -119,11 +186,17 @@ fn add_bias(b: &mut [f64], p: &AxisErrors, dt: f64, seed: u64, run: u64, axis: A
 pub fn quantize_increments(samples: &mut [f64], step: f64, dt: f64) {
     let mut carry = 0.0;
     for y in samples.iter_mut() {
-        let inc = *y * dt + carry;
-        let q = (inc / step).round() * step;
-        carry = inc - q;
-        *y = q / dt;
+        *y = quantize_one(*y, step, dt, &mut carry);
     }
+}
+
+/// One sample of [`quantize_increments`], the remainder carried in `carry`.
+#[inline]
+fn quantize_one(y: f64, step: f64, dt: f64, carry: &mut f64) -> f64 {
+    let inc = y * dt + *carry;
+    let q = (inc / step).round() * step;
+    *carry = inc - q;
+    q / dt
 }
 
 /// [`corrupt`] for several runs in parallel (rayon); the result for each run

@@ -44,18 +44,29 @@ impl GaussMarkov {
 
     /// Add one realisation (samples x_0, x_1, ...) to `out`; draws x₀ first, then w_0, w_1, ...
     pub fn add<R: Rng + ?Sized>(&self, out: &mut [f64], start: GmStart, rng: &mut R) {
-        let mut x = match start {
+        let mut x = self.start(start, rng);
+        for y in out.iter_mut() {
+            *y += x;
+            x = self.next(x, rng);
+        }
+    }
+
+    /// x₀: drawn (stationary start) or 0.
+    pub fn start<R: Rng + ?Sized>(&self, start: GmStart, rng: &mut R) -> f64 {
+        match start {
             GmStart::Stationary => {
                 let n: f64 = StandardNormal.sample(rng);
                 self.sigma * n
             }
             GmStart::Zero => 0.0,
-        };
-        for y in out.iter_mut() {
-            *y += x;
-            let n: f64 = StandardNormal.sample(rng);
-            x = self.phi * x + self.q_sigma * n;
         }
+    }
+
+    /// x_{k+1} = φ x_k + w_k, drawing w_k.
+    #[inline]
+    pub fn next<R: Rng + ?Sized>(&self, x: f64, rng: &mut R) -> f64 {
+        let n: f64 = StandardNormal.sample(rng);
+        self.phi * x + self.q_sigma * n
     }
 
     /// Variance of x_k for a given start: σ² (stationary) or σ²(1 − φ^{2k}) (zero start).

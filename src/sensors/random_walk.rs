@@ -8,13 +8,24 @@ use rand_distr::{Distribution, StandardNormal};
 /// K is the RRW coefficient (rad/s/√s or m/s²/√s); its Allan deviation is
 /// K√(T/3) (IEEE Std 952-1997, Annex C).
 pub fn add<R: Rng + ?Sized>(out: &mut [f64], k_coeff: f64, dt_s: f64, rng: &mut R) {
-    let step = k_coeff * dt_s.sqrt();
+    let step = step(k_coeff, dt_s);
     let mut x = 0.0;
     for y in out.iter_mut() {
         *y += x;
-        let n: f64 = StandardNormal.sample(rng);
-        x += step * n;
+        x = next(x, step, rng);
     }
+}
+
+/// The standard deviation K√Δt of one increment.
+pub fn step(k_coeff: f64, dt_s: f64) -> f64 {
+    k_coeff * dt_s.sqrt()
+}
+
+/// x_{k+1} = x_k + step·n_k, drawing n_k.
+#[inline]
+pub fn next<R: Rng + ?Sized>(x: f64, step: f64, rng: &mut R) -> f64 {
+    let n: f64 = StandardNormal.sample(rng);
+    x + step * n
 }
 
 #[cfg(test)]
