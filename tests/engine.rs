@@ -388,8 +388,8 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
         assert_eq!(file.names, mem.names, "{name}");
         assert_eq!(file.columns, mem.columns, "{name}");
     }
-    // Each kept run has its own series files (runs 0 and 3, both in chunk 0 of 4 runs);
-    // the chunks hold none of their own.
+    // Each method of each kept run has its own series files (runs 0 and 3, both in chunk
+    // 0 of 4 runs; the methods advance in step); the chunks hold none of their own.
     let mut series_files: Vec<_> = std::fs::read_dir(a.join("chunks"))
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
@@ -400,10 +400,61 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
         })
         .collect();
     series_files.sort();
+    let methods = p.methods.len();
+    assert!(methods > 1, "the scenario has methods to interleave");
     let mut want: Vec<String> = [0, 3]
         .iter()
-        .flat_map(|r| SERIES_TABLES.map(|w| format!("c00000.r{r}.{}.parquet", TABLES[w])))
+        .flat_map(|r| (0..methods).map(move |m| (r, m)))
+        .flat_map(|(r, m)| SERIES_TABLES.map(|w| format!("c00000.r{r}.m{m}.{}.parquet", TABLES[w])))
         .collect();
     want.sort();
     assert_eq!(series_files, want);
+}
+
+#[test]
+fn a_folder_with_the_earlier_one_series_file_per_run_merges_to_the_same_bytes() {
+    // Earlier versions wrote a kept run's series as one file per table, the methods in
+    // order; the merge reads either layout into the same final files.
+    use insbench::engine::runner::{SERIES_TABLES, TABLES};
+    use insbench::io::table::TableWriter;
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 6, 4, common::BASIC_METHODS);
+    let a = dir.path().join("a");
+    run(&s, &opts(&a, 2, Shard::ALL)).unwrap();
+    let finals = |d: &Path| -> Vec<Vec<u8>> {
+        SERIES_TABLES
+            .iter()
+            .map(|&w| std::fs::read(d.join(format!("{}.parquet", TABLES[w]))).unwrap())
+            .collect()
+    };
+    let before = finals(&a);
+    let chunks = a.join("chunks");
+    let mut rewritten = 0;
+    for r in [0, 3] {
+        for &w in &SERIES_TABLES {
+            let per_method: Vec<_> = (0..8)
+                .map(|m| chunks.join(format!("c00000.r{r}.m{m}.{}.parquet", TABLES[w])))
+                .filter(|p| p.exists())
+                .collect();
+            let mut all = Table::read_parquet(&per_method[0]).unwrap();
+            for p in &per_method[1..] {
+                all.append(&Table::read_parquet(p).unwrap()).unwrap();
+            }
+            let legacy = chunks.join(format!("c00000.r{r}.{}.parquet", TABLES[w]));
+            let mut wr = TableWriter::create_intermediate(&legacy, all.schema(), &[]).unwrap();
+            wr.write(&all).unwrap();
+            wr.finish().unwrap();
+            per_method
+                .iter()
+                .for_each(|p| std::fs::remove_file(p).unwrap());
+            rewritten += per_method.len();
+        }
+    }
+    assert!(rewritten > 6, "several methods' files were joined");
+    let b = dir.path().join("b");
+    merge(std::slice::from_ref(&a), &b).unwrap();
+    assert!(
+        before == finals(&b),
+        "the earlier layout merges to other bytes"
+    );
 }

@@ -9,6 +9,7 @@ pub mod butterworth;
 pub mod compensate;
 pub mod fos;
 pub mod moving_average;
+pub mod pieces;
 pub mod raw;
 pub mod segment;
 pub mod wavelet;
@@ -21,6 +22,7 @@ use crate::axis::Axis;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
 pub use compensate::{Compensate, NavFrame};
+pub use pieces::{BLOCK_SAMPLES, Pieces};
 pub use segment::{LastSegment, Segmentation};
 
 /// Per-segment diagnostics a method reports.
@@ -294,87 +296,23 @@ impl AxisMethods {
         Ok((out, reports))
     }
 
-    /// [`AxisMethods::apply_plain`] handed on in blocks, so the output need not be held
-    /// whole: `f(k0, axes)` gets samples `k0..` of the six outputs, blocks in order.
-    ///
-    /// Without overlap the segments are de-noised independently, so each is a block (a
-    /// pointwise method, whose output does not depend on the cuts, in blocks of
-    /// [`BLOCK_SAMPLES`]); with overlap a segment's output waits on its neighbour's, and
-    /// the whole series is one block. The values are those of the whole-series join.
+    /// [`AxisMethods::apply_plain`] handed on in pieces (see [`Pieces`]), so the output
+    /// need not be held whole: `f(k0, axes)` gets samples `k0..` of the six outputs, in
+    /// order; the reports come back at the end.
     pub fn apply_blocks(
         &self,
         imu: &ImuSeries,
         mut f: impl FnMut(usize, [&[f64]; 6]) -> Result<()>,
     ) -> Result<Vec<Vec<SegmentReport>>> {
-        let (n, fs) = (imu.len(), imu.fs_hz);
-        let seg = &self.segmentation;
-        if seg.overlap_samples(fs) > 0 {
-            let mut reports = Vec::with_capacity(6);
-            let mut axes: [Vec<f64>; 6] = Default::default();
-            for axis in Axis::ALL {
-                let d = self.per_axis[axis.index()].denoise(imu.axis(axis), fs, seg)?;
-                axes[axis.index()] = d.signal;
-                reports.push(d.segments);
-            }
-            f(0, std::array::from_fn(|i| axes[i].as_slice()))?;
-            return Ok(reports);
+        let mut pieces = Pieces::new(self, imu.len(), imu.fs_hz);
+        while let Some((a, b)) = pieces.next_piece() {
+            let x = std::array::from_fn(|i| &imu.axes[i][a..b]);
+            let out = pieces.make(self, x)?;
+            f(a, std::array::from_fn(|i| out[i].as_slice()))?;
         }
-        let windows = seg.windows(n, fs);
-        let mut reports: Vec<Vec<SegmentReport>> =
-            (0..6).map(|_| Vec::with_capacity(windows.len())).collect();
-        if self.per_axis.iter().all(|d| d.pointwise()) {
-            for (a, b) in windows {
-                for r in &mut reports {
-                    r.push(SegmentReport {
-                        start: a,
-                        len: b - a,
-                        detail: SegmentDetail::None,
-                    });
-                }
-            }
-            for a in (0..n).step_by(BLOCK_SAMPLES) {
-                let b = (a + BLOCK_SAMPLES).min(n);
-                self.block(imu, (a, b), &mut f)?;
-            }
-            return Ok(reports);
-        }
-        for (a, b) in windows {
-            for (r, d) in reports.iter_mut().zip(self.block(imu, (a, b), &mut f)?) {
-                r.push(SegmentReport {
-                    start: a,
-                    len: b - a,
-                    detail: d,
-                });
-            }
-        }
-        Ok(reports)
-    }
-
-    /// De-noise samples `a..b` of every axis as one segment and hand the outputs to `f`.
-    fn block(
-        &self,
-        imu: &ImuSeries,
-        (a, b): (usize, usize),
-        f: &mut impl FnMut(usize, [&[f64]; 6]) -> Result<()>,
-    ) -> Result<Vec<SegmentDetail>> {
-        let mut outs: [Vec<f64>; 6] = Default::default();
-        let mut details = Vec::with_capacity(6);
-        for axis in Axis::ALL {
-            let x = &imu.axis(axis)[a..b];
-            let (y, detail) = segment::checked(x, |s| {
-                self.per_axis[axis.index()].denoise_segment(s, imu.fs_hz)
-            })?;
-            outs[axis.index()] = y;
-            details.push(detail);
-        }
-        f(a, std::array::from_fn(|i| outs[i].as_slice()))?;
-        Ok(details)
+        Ok(pieces.finish())
     }
 }
-
-/// Samples per block when a pointwise method's output is handed on (see
-/// [`AxisMethods::apply_blocks`]).
-pub const BLOCK_SAMPLES: usize = 8192;
 
 impl MethodConfig {
     /// Build the six per-axis de-noisers, merging `axes.<axis>` over `params`.

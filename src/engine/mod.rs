@@ -4,6 +4,7 @@
 
 pub mod metrics;
 pub mod navigate;
+mod pipeline;
 pub mod registry;
 pub mod runner;
 pub mod store;

@@ -6,21 +6,18 @@ use super::registry::{
     MAX_VERT, MEAN_HORIZ,
 };
 use crate::axis::Axis;
-use crate::denoise::{AxisMethods, Compensate, NavFrame, SegmentReport, compensate};
+use crate::denoise::{AxisMethods, SegmentReport};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
-use crate::engine::metrics::{EpochError, NavMetrics, RmseAcc, improvement_pct};
-use crate::engine::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut};
+use crate::engine::metrics::{EpochError, NavMetrics, improvement_pct};
 pub use crate::engine::navigate::{Series, SeriesPart};
 use crate::engine::registry::RUN_METRICS;
 use crate::error::{Error, Result};
-use crate::imu::ImuSeries;
 use crate::io::{Column, Table};
 use crate::kf;
 use crate::motion::{self, Reference};
-use crate::nav::NavState;
 use crate::scenario::Scenario;
-use crate::sensors::{self, ErrorModel};
+use crate::sensors::ErrorModel;
 
 /// Everything that is the same for all runs of a scenario, computed once.
 pub struct Prepared {
@@ -104,7 +101,7 @@ impl Prepared {
     }
 
     /// The reference of run `run`: its own when the scenario draws a trajectory per run.
-    fn reference_for(&self, run: u64) -> Result<std::borrow::Cow<'_, Reference>> {
+    pub(super) fn reference_for(&self, run: u64) -> Result<std::borrow::Cow<'_, Reference>> {
         match &self.scenario.motion.random {
             Some(r) if r.per_run && run != 0 => {
                 let flight = self.scenario.flight();
@@ -118,7 +115,7 @@ impl Prepared {
     }
 
     /// One set of fixes per run: every method is aided by the same GPS noise (paired comparison).
-    fn fixes<'a>(
+    pub(super) fn fixes<'a>(
         &'a self,
         reference: &Reference,
         seed: u64,
@@ -146,149 +143,15 @@ impl Prepared {
     }
 
     /// [`Prepared::run`], handing a kept run's series to `sink` piece by piece as they
-    /// are made (and not keeping them), so no method's output or series is held whole.
+    /// are made (and not keeping them): the methods advance in step on the noise as it
+    /// is made (see `engine/pipeline.rs`), so no method's output or series is held whole.
     pub fn run_streaming(
         &self,
         seed: u64,
         run: u64,
-        mut sink: Option<&mut SeriesSink>,
+        sink: Option<&mut SeriesSink>,
     ) -> Result<RunOutput> {
-        let reference = self.reference_for(run)?;
-        let reference = reference.as_ref();
-        let noisy = sensors::corrupt(&self.model, &reference.imu, seed, run);
-        let gps = self.fixes(reference, seed, run);
-        let ctx = RunContext {
-            reference,
-            gps: gps.as_ref().map(|(c, f)| (*c, f.as_slice())),
-            seed,
-            run,
-            keep: self.keeps_series(run),
-        };
-        let mut methods = Vec::with_capacity(self.methods.len());
-        for mi in 0..self.methods.len() {
-            methods.push(self.method_run(mi, &noisy, &ctx, sink.as_deref_mut())?);
-        }
-        Ok(RunOutput { run, methods })
-    }
-
-    /// One method on this run's noise: de-noise, navigate, measure, block by block.
-    fn method_run(
-        &self,
-        mi: usize,
-        noisy: &ImuSeries,
-        ctx: &RunContext,
-        mut sink: Option<&mut SeriesSink>,
-    ) -> Result<MethodRun> {
-        let m = &self.methods[mi];
-        let reference = ctx.reference;
-        // A kept run's pieces go to the sink, or into the run's output without one.
-        let mut kept = (ctx.keep && sink.is_none()).then(|| Series::empty(noisy.fs_hz));
-        let mut to_out = |part: SeriesPart<'_>| match (sink.as_deref_mut(), kept.as_mut()) {
-            (Some(sink), _) => sink(mi, part),
-            (None, Some(k)) => {
-                k.push(part);
-                Ok(())
-            }
-            (None, None) => Ok(()),
-        };
-        let mut out: Option<&mut PartOut> = if ctx.keep { Some(&mut to_out) } else { None };
-        let inputs = ctx.gps.map(|(cfg, fixes)| kf::AidedRun {
-            earth: &self.earth,
-            cfg,
-            model: &self.model,
-            init_true: &reference.states[0],
-            fixes,
-            outages: &self.outages,
-            seed: ctx.seed,
-            run: ctx.run,
-        });
-        let mut rmse = [RmseAcc::default(); 6];
-        let mut take =
-            |k0: usize, block: [&[f64]; 6], nav: &mut Nav, out: &mut Option<&mut PartOut>| {
-                for ((r, b), y) in rmse.iter_mut().zip(block).zip(&reference.imu.axes) {
-                    r.push(b, &y[k0..k0 + b.len()]);
-                }
-                nav.feed(k0, block);
-                if let Some(out) = out.as_deref_mut() {
-                    let t_s = &noisy.t_s[k0..k0 + block[0].len()];
-                    out(SeriesPart::Signals {
-                        k0,
-                        t_s,
-                        axes: block,
-                    })?;
-                    nav.flush(WRITE_SLICE_ROWS, out)?;
-                }
-                Ok::<(), Error>(())
-            };
-        let compensated = self.compensated(m, noisy, reference)?;
-        let solved = compensated
-            .as_ref()
-            .filter(|_| m.compensate == Compensate::Nav)
-            .map(|c| c.advanced.as_slice());
-        let mut nav = self.nav(ctx, inputs.as_ref(), noisy, solved);
-        let reports = match &compensated {
-            Some(c) => {
-                let whole = std::array::from_fn(|i| c.imu.axes[i].as_slice());
-                take(0, whole, &mut nav, &mut out)?;
-                c.reports.clone()
-            }
-            None => m.apply_blocks(noisy, |k0, block| take(k0, block, &mut nav, &mut out))?,
-        };
-        let navd = nav.finish(out)?;
-        Ok(MethodRun {
-            whole: navd.whole,
-            outages: navd.outages,
-            rmse: rmse.map(|r| r.finish()),
-            fos_terms: term_rows(&reports),
-            series: kept,
-            kf: navd.kf.map(|(s, sigma)| KfStats {
-                mean_nis: s.mean_nis,
-                updates: s.updates,
-                outage_end_horiz_sigma_m: sigma,
-            }),
-        })
-    }
-
-    /// With a compensation, the method's whole output (and with `compensate = "nav"` the
-    /// solution it already mechanized, reused by the metric pass); `None` without one,
-    /// the output then coming block by block.
-    fn compensated(
-        &self,
-        m: &AxisMethods,
-        noisy: &ImuSeries,
-        reference: &Reference,
-    ) -> Result<Option<compensate::Compensated>> {
-        let frame = NavFrame {
-            earth: &self.earth,
-            initial: &reference.states[0],
-            reference: &reference.states,
-        };
-        Ok(match m.compensate {
-            Compensate::None => None,
-            Compensate::Nav => Some(compensate::with_nav(m, noisy, &frame)?),
-            Compensate::Reference => Some(compensate::with_reference(m, noisy, &frame)?),
-        })
-    }
-
-    /// The navigation stage of a method: the filter with fixes, free-inertial without.
-    fn nav<'a>(
-        &'a self,
-        ctx: &RunContext<'a>,
-        inputs: Option<&'a kf::AidedRun<'a>>,
-        noisy: &ImuSeries,
-        solved: Option<&'a [NavState]>,
-    ) -> Nav<'a> {
-        let c = NavCtx {
-            earth: &self.earth,
-            reference: &ctx.reference.states,
-            outages: &self.outages,
-            keep: ctx.keep,
-            dt: noisy.dt(),
-        };
-        match inputs {
-            Some(inputs) => Nav::Filtered(Filtered::new(c, inputs, noisy.len(), noisy.fs_hz)),
-            None => Nav::Free(FreeInertial::new(c, solved)),
-        }
+        super::pipeline::run(self, seed, run, sink)
     }
 }
 
@@ -296,17 +159,8 @@ impl Prepared {
 /// [`Prepared::run_streaming`]).
 pub type SeriesSink<'a> = dyn FnMut(usize, SeriesPart<'_>) -> Result<()> + Send + 'a;
 
-/// What every method of one run shares.
-struct RunContext<'a> {
-    reference: &'a Reference,
-    gps: Option<(&'a kf::GpsConfig, &'a [kf::GpsFix])>,
-    seed: u64,
-    run: u64,
-    keep: bool,
-}
-
 /// The fitted terms of every segment of every axis, as table rows (methods that fit none give none).
-fn term_rows(reports: &[Vec<SegmentReport>]) -> Vec<FosRow> {
+pub(super) fn term_rows(reports: &[Vec<SegmentReport>]) -> Vec<FosRow> {
     let mut rows = Vec::new();
     for (axis, segments) in Axis::ALL.into_iter().zip(reports) {
         for (si, seg) in segments.iter().enumerate() {

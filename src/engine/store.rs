@@ -237,19 +237,57 @@ fn chunk_file(out: &Path, j: usize, table: &str) -> PathBuf {
     chunk_dir(out).join(format!("c{j:05}.{table}.parquet"))
 }
 
-/// The series table `table` of kept run `run` (chunk `j`): written method by method as
-/// the run makes it, and read by the merge after the chunk's own file of that table.
-fn series_file(out: &Path, j: usize, run: u64, table: &str) -> PathBuf {
-    chunk_dir(out).join(format!("c{j:05}.r{run}.{table}.parquet"))
+/// The series table `table` of method `mi` of kept run `run` (chunk `j`), written piece
+/// by piece as the run makes it and read by the merge after the chunk's own file of
+/// that table; `None`: the run's one file of earlier versions (all methods in order).
+fn series_file(out: &Path, j: usize, run: u64, mi: Option<usize>, table: &str) -> PathBuf {
+    let m = mi.map_or(String::new(), |mi| format!(".m{mi}"));
+    chunk_dir(out).join(format!("c{j:05}.r{run}{m}.{table}.parquet"))
 }
 
-/// The series files of one kept run, open while the run is computed.
+/// The per-method series files of table `table` in `out`, by (chunk, run), each list in
+/// method order (a method without rows has no file).
+fn method_series_files(out: &Path, table: &str) -> BTreeMap<(usize, u64), Vec<PathBuf>> {
+    let mut found: BTreeMap<(usize, u64), Vec<(usize, PathBuf)>> = BTreeMap::new();
+    let suffix = format!(".{table}.parquet");
+    let entries = std::fs::read_dir(chunk_dir(out))
+        .into_iter()
+        .flatten()
+        .flatten();
+    for e in entries {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(stem) = name.strip_suffix(&suffix) else {
+            continue;
+        };
+        // c{j}.r{run}.m{mi}
+        let parts: Vec<&str> = stem.split('.').collect();
+        if let [c, r, m] = parts[..]
+            && let (Some(j), Some(run), Some(mi)) = (
+                c.strip_prefix('c').and_then(|v| v.parse().ok()),
+                r.strip_prefix('r').and_then(|v| v.parse().ok()),
+                m.strip_prefix('m').and_then(|v| v.parse().ok()),
+            )
+        {
+            found.entry((j, run)).or_default().push((mi, e.path()));
+        }
+    }
+    found
+        .into_iter()
+        .map(|(k, mut v)| {
+            v.sort();
+            (k, v.into_iter().map(|(_, p)| p).collect())
+        })
+        .collect()
+}
+
+/// The series files of one kept run, one per table and method, open while the run is
+/// computed (the methods advance in step, so each has files of its own).
 struct SeriesFiles<'a> {
     prepared: &'a Prepared,
     out: &'a Path,
     at: (usize, u64),
     meta: &'a [(String, String)],
-    writers: [Option<TableWriter>; SERIES_TABLES.len()],
+    writers: Vec<[Option<TableWriter>; SERIES_TABLES.len()]>,
 }
 
 impl<'a> SeriesFiles<'a> {
@@ -264,11 +302,13 @@ impl<'a> SeriesFiles<'a> {
             out,
             at,
             meta,
-            writers: Default::default(),
+            writers: (0..prepared.methods.len())
+                .map(|_| Default::default())
+                .collect(),
         }
     }
 
-    /// Append one piece of the series of method `mi` to the run's file of its table.
+    /// Append one piece of the series of method `mi` to its file of the piece's table.
     fn write(&mut self, mi: usize, part: SeriesPart<'_>) -> Result<()> {
         let (j, run) = self.at;
         let c = SeriesCtx {
@@ -284,10 +324,10 @@ impl<'a> SeriesFiles<'a> {
             .iter()
             .position(|&w| w == which)
             .expect("a series piece belongs to a series table");
-        let w = match self.writers[slot].as_mut() {
+        let w = match self.writers[mi][slot].as_mut() {
             Some(w) => w,
-            None => self.writers[slot].insert(TableWriter::create_intermediate(
-                &series_file(self.out, j, run, TABLES[which]),
+            None => self.writers[mi][slot].insert(TableWriter::create_intermediate(
+                &series_file(self.out, j, run, Some(mi), TABLES[which]),
                 t.schema(),
                 self.meta,
             )?),
@@ -295,10 +335,22 @@ impl<'a> SeriesFiles<'a> {
         w.write(&t)
     }
 
-    /// Close the files (each appears only now, so a killed run leaves none half-written).
+    /// Close the files (each appears only now, so a killed run leaves none half-written),
+    /// and remove a file an earlier version left for this run, now superseded.
     fn finish(self) -> Result<()> {
+        let (j, run) = self.at;
+        for &which in &SERIES_TABLES {
+            let old = series_file(self.out, j, run, None, TABLES[which]);
+            match std::fs::remove_file(&old) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(Error::io(&old, e));
+                }
+                _ => {}
+            }
+        }
         self.writers
             .into_iter()
+            .flatten()
             .flatten()
             .try_for_each(TableWriter::finish)
     }
@@ -407,13 +459,26 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
 
 /// Write reference.parquet; the table is dropped before the runs start.
 fn write_reference(prepared: &Prepared, manifest: &Manifest, out: &Path) -> Result<()> {
-    // One batch in one write, as a table would be written: the bytes do not depend on
-    // how it is built (pieces would cut the pages differently).
-    let batch = crate::io::reference::reference_batch(&prepared.reference)?;
+    // One row group per write: the writer cuts a whole batch at its row groups and
+    // writes each as one piece, so these writes are the pieces it would make (the
+    // pages, hence the bytes, as for one batch), and only one row group is held.
+    let r = &prepared.reference;
+    let n = r.states.len();
     let path = out.join("reference.parquet");
-    let mut w = TableWriter::create(&path, batch.schema(), &manifest.metadata())?;
-    w.write_batch(&batch)?;
-    w.finish()
+    let mut w: Option<TableWriter> = None;
+    for a in (0..n.max(1)).step_by(ROW_GROUP_ROWS) {
+        let batch = crate::io::reference::reference_batch(r, a..(a + ROW_GROUP_ROWS).min(n))?;
+        let w = match w.as_mut() {
+            Some(w) => w,
+            None => w.insert(TableWriter::create(
+                &path,
+                batch.schema(),
+                &manifest.metadata(),
+            )?),
+        };
+        w.write_batch(&batch)?;
+    }
+    w.expect("at least one batch").finish()
 }
 
 /// `--fresh`: remove what an earlier experiment left in `out`.
@@ -917,21 +982,30 @@ impl<'a> Shards<'a> {
             .map(|k| {
                 let i = self.by_shard[&k];
                 let series = SERIES_TABLES.iter().any(|&w| TABLES[w] == name);
-                let files =
-                    self.manifests[i]
-                        .chunks()
-                        .into_iter()
-                        .enumerate()
-                        .flat_map(|(j, runs)| {
-                            let dir = &self.dirs[i];
-                            // The chunk's own file first (kept runs of an extension, folders
-                            // of earlier versions), then its runs' series files in run order.
-                            let own = std::iter::once(chunk_file(dir, j, name));
-                            let runs = runs.into_iter().filter(move |_| series);
-                            own.chain(runs.map(move |r| series_file(dir, j, r, name)))
-                        });
+                let dir = &self.dirs[i];
+                let mut by_method = if series {
+                    method_series_files(dir, name)
+                } else {
+                    BTreeMap::new()
+                };
+                let files = self.manifests[i]
+                    .chunks()
+                    .into_iter()
+                    .enumerate()
+                    .flat_map(|(j, runs)| {
+                        // The chunk's own file first (kept runs of an extension, folders of
+                        // earlier versions), then its runs' series files in run order, each
+                        // run's in method order.
+                        let mut files = vec![chunk_file(dir, j, name)];
+                        for r in runs.into_iter().filter(|_| series) {
+                            files.push(series_file(dir, j, r, None, name));
+                            files.extend(by_method.remove(&(j, r)).unwrap_or_default());
+                        }
+                        files
+                    })
+                    .collect::<Vec<_>>();
                 RunStream {
-                    files: files.collect(),
+                    files: files.into(),
                     batches: None,
                     cur: None,
                     pos: 0,

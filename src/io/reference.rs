@@ -1,8 +1,10 @@
 //! The reference trajectory and IMU series as tables with SI column names.
 
+use std::ops::Range;
 use std::sync::Arc;
 
 use arrow_array::{ArrayRef, Float64Array, RecordBatch};
+use arrow_buffer::NullBuffer;
 use arrow_schema::{DataType, Field, Schema};
 
 use crate::axis::Axis;
@@ -31,12 +33,12 @@ pub const REFERENCE_COLUMNS: [&str; 16] = [
     "acc_z_mps2",
 ];
 
-/// The cells of column `REFERENCE_COLUMNS[c]`, one per epoch; the IMU columns of row k
+/// The cells of column `REFERENCE_COLUMNS[c]` of epochs `rows`; the IMU columns of row k
 /// are the sample over [t_k, t_k+1] and are null in the last row.
-fn column_cells(r: &Reference, c: usize) -> Vec<Option<f64>> {
-    let states = r.states.iter();
+fn column_cells(r: &Reference, c: usize, rows: Range<usize>) -> Vec<Option<f64>> {
+    let states = r.states[rows.clone()].iter();
     match c {
-        0 => r.t_s.iter().map(|&t| Some(t)).collect(),
+        0 => r.t_s[rows].iter().map(|&t| Some(t)).collect(),
         1 => states.map(|s| Some(s.lat_rad)).collect(),
         2 => states.map(|s| Some(s.lon_rad)).collect(),
         3 => states.map(|s| Some(s.h_m)).collect(),
@@ -46,7 +48,7 @@ fn column_cells(r: &Reference, c: usize) -> Vec<Option<f64>> {
         9 => states.map(|s| Some(s.euler().2)).collect(),
         _ => {
             let x = r.imu.axis(Axis::ALL[c - 10]);
-            (0..r.states.len()).map(|k| x.get(k).copied()).collect()
+            rows.map(|k| x.get(k).copied()).collect()
         }
     }
 }
@@ -55,20 +57,34 @@ fn column_cells(r: &Reference, c: usize) -> Vec<Option<f64>> {
 pub fn reference_table(r: &Reference) -> Table {
     let mut t = Table::new();
     for (c, name) in REFERENCE_COLUMNS.iter().enumerate() {
-        t.push(*name, Column::F64(column_cells(r, c)));
+        t.push(*name, Column::F64(column_cells(r, c, 0..r.states.len())));
     }
     t
 }
 
-/// [`reference_table`] as one Arrow batch, built column by column without the table
-/// (whose cells take twice the memory): the same arrays, so the same file bytes.
-pub fn reference_batch(r: &Reference) -> Result<RecordBatch> {
+/// Epochs `rows` of [`reference_table`] as one Arrow batch, built column by column
+/// without the table (whose cells take twice the memory): the same arrays.
+pub fn reference_batch(r: &Reference, rows: Range<usize>) -> Result<RecordBatch> {
     let fields: Vec<Field> = REFERENCE_COLUMNS
         .iter()
         .map(|n| Field::new(*n, DataType::Float64, true))
         .collect();
     let columns: Vec<ArrayRef> = (0..REFERENCE_COLUMNS.len())
-        .map(|c| Arc::new(Float64Array::from(column_cells(r, c))) as ArrayRef)
+        .map(|c| {
+            let cells = column_cells(r, c, rows.clone());
+            if c < 10 {
+                return Arc::new(Float64Array::from(cells)) as ArrayRef;
+            }
+            // The IMU columns keep a validity bitmap in every batch, as in a batch of all
+            // epochs (whose last row is null): the writer encodes the levels from it, so a
+            // batch without one would write other bytes.
+            let valid: Vec<bool> = cells.iter().map(Option::is_some).collect();
+            let values: Vec<f64> = cells.iter().map(|v| v.unwrap_or_default()).collect();
+            Arc::new(Float64Array::new(
+                values.into(),
+                Some(NullBuffer::from(valid)),
+            )) as ArrayRef
+        })
         .collect();
     RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
         .map_err(|e| Error::Internal(format!("building the reference batch: {e}")))

@@ -1,0 +1,345 @@
+//! One Monte Carlo run in step: the noise is made block by block, and every method
+//! takes the pieces of it it can de-noise (its segments, or blocks), navigates them and
+//! measures them as they come. Only the noise some method still needs is held, and no
+//! method's output or series is held whole (docs/store.md); a method compensated with a
+//! navigation state is the exception, made over the whole series at once.
+//!
+//! Each method does the same operations in the same order as it would alone, so the
+//! results do not depend on the interleaving.
+
+use super::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut, Series, SeriesPart};
+use super::runner::{KfStats, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS};
+use crate::denoise::{Compensate, NavFrame, Pieces, SegmentReport, compensate};
+use crate::engine::metrics::RmseAcc;
+use crate::error::Result;
+use crate::imu::ImuSeries;
+use crate::kf;
+use crate::motion::Reference;
+use crate::nav::NavState;
+use crate::sensors::Noise;
+
+/// What every method of one run shares.
+struct RunCtx<'a> {
+    p: &'a Prepared,
+    reference: &'a Reference,
+    inputs: Option<kf::AidedRun<'a>>,
+    keep: bool,
+}
+
+impl<'a> RunCtx<'a> {
+    /// The navigation stage of a method: the filter with fixes, free-inertial without
+    /// (from `solved`, the states a `nav` compensation mechanized, if given).
+    fn nav(&'a self, solved: Option<&'a [NavState]>) -> Nav<'a> {
+        let imu = &self.reference.imu;
+        let c = NavCtx {
+            earth: &self.p.earth,
+            reference: &self.reference.states,
+            outages: &self.p.outages,
+            keep: self.keep,
+            dt: imu.dt(),
+        };
+        match &self.inputs {
+            Some(inputs) => Nav::Filtered(Filtered::new(c, inputs, imu.len(), imu.fs_hz)),
+            None => Nav::Free(FreeInertial::new(c, solved)),
+        }
+    }
+
+    /// Take in samples `k0..` of a method's output: signal RMSE, navigation, and for a
+    /// kept run the signals and the errors due so far.
+    fn take(
+        &self,
+        k0: usize,
+        block: [&[f64]; 6],
+        nav: &mut Nav,
+        rmse: &mut [RmseAcc; 6],
+        out: Option<&mut PartOut>,
+    ) -> Result<()> {
+        let len = block[0].len();
+        for ((r, b), y) in rmse.iter_mut().zip(block).zip(&self.reference.imu.axes) {
+            r.push(b, &y[k0..k0 + len]);
+        }
+        nav.feed(k0, block);
+        if let Some(out) = out {
+            let t_s = &self.reference.imu.t_s[k0..k0 + len];
+            out(SeriesPart::Signals {
+                k0,
+                t_s,
+                axes: block,
+            })?;
+            nav.flush(WRITE_SLICE_ROWS, out)?;
+        }
+        Ok(())
+    }
+}
+
+/// The run's noise from sample `lo` on, as far as it has been made.
+#[derive(Default)]
+struct NoiseWindow {
+    lo: usize,
+    axes: [Vec<f64>; 6],
+}
+
+impl NoiseWindow {
+    /// One past the last sample made.
+    fn hi(&self) -> usize {
+        self.lo + self.axes[0].len()
+    }
+
+    /// Make the noise up to sample `hi`.
+    fn extend_to(&mut self, noise: &mut Noise, hi: usize) {
+        let (old, add) = (self.axes[0].len(), hi.saturating_sub(self.hi()));
+        for v in &mut self.axes {
+            v.resize(old + add, 0.0);
+        }
+        let [a, b, c, d, e, f] = &mut self.axes;
+        noise.fill([a, b, c, d, e, f].map(|v| &mut v[old..]), None);
+    }
+
+    /// Samples `a..b` of every axis.
+    fn slice(&self, a: usize, b: usize) -> [&[f64]; 6] {
+        std::array::from_fn(|i| &self.axes[i][a - self.lo..b - self.lo])
+    }
+
+    /// Forget the samples before `k` once a block's worth is unneeded (so the rest is
+    /// moved down rarely).
+    fn forget_before(&mut self, k: usize) {
+        if k >= self.lo + crate::denoise::BLOCK_SAMPLES {
+            for v in &mut self.axes {
+                v.drain(..k - self.lo);
+            }
+            self.lo = k;
+        }
+    }
+
+    /// The whole noise as a series, lent to `f` (all of it must be made and kept).
+    fn with_series<T>(&mut self, r: &ImuSeries, f: impl FnOnce(&ImuSeries) -> T) -> T {
+        debug_assert!(self.lo == 0 && self.hi() == r.len());
+        let series = ImuSeries {
+            fs_hz: r.fs_hz,
+            t_s: r.t_s.clone(),
+            axes: std::mem::take(&mut self.axes),
+        };
+        let out = f(&series);
+        self.axes = series.axes;
+        out
+    }
+}
+
+/// Where one method stands in the run.
+// One per method and run: the size difference between the variants costs nothing.
+#[allow(clippy::large_enum_variant)]
+enum State<'a> {
+    /// Made, navigated and measured piece by piece.
+    Pieces {
+        pieces: Pieces,
+        nav: Nav<'a>,
+        rmse: [RmseAcc; 6],
+    },
+    /// Compensated: made over the whole series once all the noise is made.
+    Whole,
+    /// Finished.
+    Done(MethodRun),
+}
+
+/// One method's progress through the run.
+struct MethodStream<'a> {
+    mi: usize,
+    state: State<'a>,
+    /// The kept series when no sink takes them.
+    kept: Option<Series>,
+}
+
+impl<'a> MethodStream<'a> {
+    /// Method `mi` at the start of the run.
+    fn new(c: &'a RunCtx<'a>, mi: usize, sinks: bool) -> Self {
+        let m = &c.p.methods[mi];
+        let imu = &c.reference.imu;
+        let state = match m.compensate {
+            Compensate::None => State::Pieces {
+                pieces: Pieces::new(m, imu.len(), imu.fs_hz),
+                nav: c.nav(None),
+                rmse: [RmseAcc::default(); 6],
+            },
+            _ => State::Whole,
+        };
+        MethodStream {
+            mi,
+            state,
+            kept: (c.keep && !sinks).then(|| Series::empty(imu.fs_hz)),
+        }
+    }
+
+    /// One past the last sample the next piece needs (`None` when finished).
+    fn next_end(&self, n: usize) -> Option<usize> {
+        match &self.state {
+            State::Pieces { pieces, .. } => pieces.next_piece().map(|(_, b)| b),
+            State::Whole => Some(n),
+            State::Done(_) => None,
+        }
+    }
+
+    /// The first sample still needed (`None` when finished).
+    fn needs_from(&self) -> Option<usize> {
+        match &self.state {
+            State::Pieces { pieces, .. } => pieces.next_piece().map(|(a, _)| a),
+            State::Whole => Some(0),
+            State::Done(_) => None,
+        }
+    }
+
+    /// Make every piece the noise made so far allows; finish when all are made.
+    fn advance(
+        &mut self,
+        c: &'a RunCtx<'a>,
+        win: &mut NoiseWindow,
+        sink: &mut Option<&mut SeriesSink>,
+    ) -> Result<()> {
+        let (mi, m) = (self.mi, &c.p.methods[self.mi]);
+        let kept = &mut self.kept;
+        let mut to_out = |part: SeriesPart<'_>| match (sink.as_deref_mut(), kept.as_mut()) {
+            (Some(sink), _) => sink(mi, part),
+            (None, Some(k)) => {
+                k.push(part);
+                Ok(())
+            }
+            (None, None) => Ok(()),
+        };
+        let mut out: Option<&mut PartOut> = if c.keep { Some(&mut to_out) } else { None };
+        match &mut self.state {
+            State::Pieces { pieces, nav, rmse } => {
+                while let Some((a, b)) = pieces.next_piece().filter(|&(_, b)| b <= win.hi()) {
+                    let y = pieces.make(m, win.slice(a, b))?;
+                    let block = std::array::from_fn(|i| y[i].as_slice());
+                    c.take(a, block, nav, rmse, out.as_deref_mut())?;
+                }
+                if pieces.next_piece().is_some() {
+                    return Ok(());
+                }
+            }
+            State::Whole => {
+                if win.hi() < c.reference.imu.len() {
+                    return Ok(());
+                }
+                let r = win.with_series(&c.reference.imu, |noisy| whole(c, mi, noisy, out))?;
+                self.state = State::Done(r);
+                return Ok(());
+            }
+            State::Done(_) => return Ok(()),
+        }
+        let State::Pieces { pieces, nav, rmse } = std::mem::replace(&mut self.state, State::Whole)
+        else {
+            unreachable!("a method making pieces")
+        };
+        let run = finished(nav, rmse, pieces.finish(), out)?;
+        self.state = State::Done(run);
+        Ok(())
+    }
+
+    /// The method's results, with its kept series when no sink took them.
+    fn into_run(self) -> MethodRun {
+        match self.state {
+            State::Done(mut r) => {
+                r.series = self.kept;
+                r
+            }
+            _ => unreachable!("the run loop ends when every method is done"),
+        }
+    }
+}
+
+/// A compensated method over the whole noise `noisy`: its output, navigation and metrics.
+fn whole(
+    c: &RunCtx,
+    mi: usize,
+    noisy: &ImuSeries,
+    mut out: Option<&mut PartOut>,
+) -> Result<MethodRun> {
+    let m = &c.p.methods[mi];
+    let frame = NavFrame {
+        earth: &c.p.earth,
+        initial: &c.reference.states[0],
+        reference: &c.reference.states,
+    };
+    let comp = match m.compensate {
+        Compensate::Nav => compensate::with_nav(m, noisy, &frame)?,
+        _ => compensate::with_reference(m, noisy, &frame)?,
+    };
+    let solved = (m.compensate == Compensate::Nav).then_some(comp.advanced.as_slice());
+    let mut nav = c.nav(solved);
+    let mut rmse = [RmseAcc::default(); 6];
+    let block = std::array::from_fn(|i| comp.imu.axes[i].as_slice());
+    c.take(0, block, &mut nav, &mut rmse, out.as_deref_mut())?;
+    finished(nav, rmse, comp.reports, out)
+}
+
+/// A method's results once its last piece is taken in.
+fn finished(
+    nav: Nav,
+    rmse: [RmseAcc; 6],
+    reports: Vec<Vec<SegmentReport>>,
+    out: Option<&mut PartOut>,
+) -> Result<MethodRun> {
+    let navd = nav.finish(out)?;
+    Ok(MethodRun {
+        whole: navd.whole,
+        outages: navd.outages,
+        rmse: rmse.map(|r| r.finish()),
+        fos_terms: super::runner::term_rows(&reports),
+        series: None,
+        kf: navd.kf.map(|(s, sigma)| KfStats {
+            mean_nis: s.mean_nis,
+            updates: s.updates,
+            outage_end_horiz_sigma_m: sigma,
+        }),
+    })
+}
+
+/// Run `run` of master seed `seed` (see [`Prepared::run_streaming`]).
+pub(super) fn run(
+    p: &Prepared,
+    seed: u64,
+    run: u64,
+    mut sink: Option<&mut SeriesSink>,
+) -> Result<RunOutput> {
+    let reference = p.reference_for(run)?;
+    let reference = reference.as_ref();
+    let gps = p.fixes(reference, seed, run);
+    let c = RunCtx {
+        p,
+        reference,
+        inputs: gps.as_ref().map(|(cfg, fixes)| kf::AidedRun {
+            earth: &p.earth,
+            cfg,
+            model: &p.model,
+            init_true: &reference.states[0],
+            fixes,
+            outages: &p.outages,
+            seed,
+            run,
+        }),
+        keep: p.keeps_series(run),
+    };
+    let n = reference.imu.len();
+    let mut noise = Noise::new(&p.model, &reference.imu, seed, run);
+    let mut win = NoiseWindow::default();
+    let sinks = sink.is_some();
+    let mut methods: Vec<MethodStream> = (0..p.methods.len())
+        .map(|mi| MethodStream::new(&c, mi, sinks))
+        .collect();
+    loop {
+        for s in &mut methods {
+            s.advance(&c, &mut win, &mut sink)?;
+        }
+        if let Some(from) = methods.iter().filter_map(MethodStream::needs_from).min() {
+            win.forget_before(from);
+        }
+        let Some(need) = methods.iter().filter_map(|s| s.next_end(n)).min() else {
+            break;
+        };
+        win.extend_to(&mut noise, need);
+    }
+    Ok(RunOutput {
+        run,
+        methods: methods.into_iter().map(MethodStream::into_run).collect(),
+    })
+}
