@@ -15,11 +15,11 @@ use std::collections::{BTreeMap, VecDeque};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use arrow_array::{Array, Int64Array, RecordBatch};
 use arrow_schema::Schema;
 use indicatif::{ProgressBar, ProgressStyle};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::runner::{
@@ -608,11 +608,18 @@ fn compute_chunks(
         .map_err(|e| Error::Internal(format!("cannot start worker threads: {e}")))?;
     for (&j, kept) in pending.iter().zip(&kept) {
         let missing: Vec<u64> = chunks[j][kept.len()..].to_vec();
-        let outputs =
-            pool.install(|| compute_runs(prepared, &missing, (out, j), seed, manifest, &bar))?;
-        for which in 0..TABLES.len() {
-            write_chunk_table(prepared, seed, &outputs, which, (out, j), manifest, kept)?;
-        }
+        let mut files = ChunkFiles::new(prepared, seed, (out, j), manifest, kept)?;
+        compute_runs(
+            &pool,
+            prepared,
+            &missing,
+            (out, j),
+            seed,
+            manifest,
+            &bar,
+            &mut files,
+        )?;
+        files.finish()?;
         write_string(&chunk_marker(out, j), "")?;
         let p = chunk_partial(out, j);
         if p.exists() {
@@ -623,64 +630,134 @@ fn compute_chunks(
     Ok((todo, total))
 }
 
-/// The runs `missing` of chunk `j`, in parallel; each kept run's series are written to
-/// its own files method by method as they are made (see [`series_file`]).
+/// The runs `missing` of chunk `j` on the workers of `pool`, each run's rows handed to
+/// `files` in run order as the runs complete (the workers take the runs in order, so
+/// only the runs that finish ahead of a slower one wait); each kept run's series go to
+/// files of their own as they are made (see [`series_file`]).
+#[allow(clippy::too_many_arguments)]
 fn compute_runs(
+    pool: &rayon::ThreadPool,
     prepared: &Prepared,
     missing: &[u64],
     (out, j): (&Path, usize),
     seed: u64,
     manifest: &Manifest,
     bar: &ProgressBar,
-) -> Result<Vec<super::RunOutput>> {
+    files: &mut ChunkFiles,
+) -> Result<()> {
     let meta = manifest.metadata();
-    missing
-        .par_iter()
-        .map(|&r| {
-            let mut files = SeriesFiles::new(prepared, out, (j, r), &meta);
-            let mut sink = |mi: usize, part: SeriesPart<'_>| files.write(mi, part);
-            let o = prepared.run_streaming(seed, r, Some(&mut sink))?;
-            files.finish()?;
-            bar.inc(1);
-            Ok(o)
-        })
-        .collect()
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<super::RunOutput>)>();
+    let one = |r: u64| -> Result<super::RunOutput> {
+        let mut series = SeriesFiles::new(prepared, out, (j, r), &meta);
+        let mut sink = |mi: usize, part: SeriesPart<'_>| series.write(mi, part);
+        let o = prepared.run_streaming(seed, r, Some(&mut sink))?;
+        series.finish()?;
+        bar.inc(1);
+        Ok(o)
+    };
+    pool.in_place_scope(|scope| {
+        for _ in 0..pool.current_num_threads().min(missing.len()) {
+            let (tx, next, one) = (tx.clone(), &next, &one);
+            scope.spawn(move |_| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    // A closed channel: the run failed and nothing more is wanted.
+                    if i >= missing.len() || tx.send((i, one(missing[i]))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        let mut done: BTreeMap<usize, super::RunOutput> = BTreeMap::new();
+        let mut written = 0;
+        let result = (|| {
+            for (i, o) in rx.iter() {
+                done.insert(i, o?);
+                while let Some(o) = done.remove(&written) {
+                    files.push_run(&o)?;
+                    written += 1;
+                }
+            }
+            Ok(())
+        })();
+        if result.is_err() {
+            // Stop the workers at their next run.
+            next.store(missing.len(), Ordering::Relaxed);
+        }
+        result
+    })
 }
 
-/// Write result table `which` of chunk `j`, slice by slice, after the rows of the runs
-/// it kept from before an extension. Tables without rows (no FOS method, no series run
-/// in this chunk) are not written.
-fn write_chunk_table(
-    prepared: &Prepared,
+/// The chunk files of one chunk being written, a writer per table: the rows of the runs
+/// the chunk kept from before an extension first, then each run's as it is handed in.
+/// Tables without rows (no FOS method, no series run in this chunk) are not written.
+struct ChunkFiles<'a> {
+    prepared: &'a Prepared,
     seed: u64,
-    outputs: &[super::RunOutput],
-    which: usize,
-    (out, j): (&Path, usize),
-    manifest: &Manifest,
-    kept: &[u64],
-) -> Result<()> {
-    let path = &chunk_file(out, j, TABLES[which]);
-    let before = kept_prefix(path, kept)?;
-    let meta = manifest.metadata();
-    let mut writer: Option<TableWriter> = None;
-    let kept = before.into_iter().map(Ok);
-    let mut emit = |t: Table| -> Result<()> {
+    paths: Vec<PathBuf>,
+    meta: Vec<(String, String)>,
+    writers: Vec<Option<TableWriter>>,
+}
+
+impl<'a> ChunkFiles<'a> {
+    /// Open chunk `j`'s files and write the kept runs' rows (read from the files there).
+    fn new(
+        prepared: &'a Prepared,
+        seed: u64,
+        (out, j): (&Path, usize),
+        manifest: &Manifest,
+        kept: &[u64],
+    ) -> Result<Self> {
+        let mut f = ChunkFiles {
+            prepared,
+            seed,
+            paths: TABLES.iter().map(|t| chunk_file(out, j, t)).collect(),
+            meta: manifest.metadata(),
+            writers: TABLES.iter().map(|_| None).collect(),
+        };
+        for which in 0..TABLES.len() {
+            if let Some(t) = kept_prefix(&f.paths[which], kept)? {
+                f.emit(which, t)?;
+            }
+        }
+        Ok(f)
+    }
+
+    /// Append rows to table `which` (opening its file on the first rows).
+    fn emit(&mut self, which: usize, t: Table) -> Result<()> {
         if t.n_rows() == 0 {
             return Ok(());
         }
-        let w = match writer.as_mut() {
+        let w = match self.writers[which].as_mut() {
             Some(w) => w,
-            None => writer.insert(TableWriter::create_intermediate(path, t.schema(), &meta)?),
+            None => self.writers[which].insert(TableWriter::create_intermediate(
+                &self.paths[which],
+                t.schema(),
+                &self.meta,
+            )?),
         };
         w.write(&t)
-    };
-    for t in kept {
-        emit(t?)?;
     }
-    table_slices(prepared, seed, outputs, which, &mut emit)?;
-    match writer {
-        Some(w) => w.finish(),
-        None => Ok(()),
+
+    /// Append one run's rows to every table.
+    fn push_run(&mut self, o: &super::RunOutput) -> Result<()> {
+        let (p, seed) = (self.prepared, self.seed);
+        for which in 0..TABLES.len() {
+            table_slices(p, seed, std::slice::from_ref(o), which, |t| {
+                self.emit(which, t)
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Close the files (each appears only now).
+    fn finish(self) -> Result<()> {
+        self.writers
+            .into_iter()
+            .flatten()
+            .try_for_each(TableWriter::finish)
     }
 }
 
