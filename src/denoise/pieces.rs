@@ -96,11 +96,6 @@ impl Pieces {
         Ok(out)
     }
 
-    /// The first sample a later piece still needs (`None` when all are made).
-    pub fn needs_from(&self) -> Option<usize> {
-        self.next_piece().map(|(a, _)| a)
-    }
-
     /// The segment reports of every axis, once all pieces are made.
     pub fn finish(self) -> Vec<Vec<SegmentReport>> {
         self.reports
