@@ -160,7 +160,7 @@ impl Scenario {
                 "duration_s",
                 format!(
                     "{} s at {} Hz is {samples:.3e} samples, above the limit of {MAX_SAMPLES} \
-                     (about 14 h at 1 kHz); every method holds whole-run series in memory",
+                     (about 14 h at 1 kHz); the reference trajectory (168 B per epoch) is held in memory",
                     self.duration_s, self.sample_rate_hz
                 ),
             ));
