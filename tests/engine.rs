@@ -458,3 +458,51 @@ fn a_folder_with_the_earlier_one_series_file_per_run_merges_to_the_same_bytes() 
         "the earlier layout merges to other bytes"
     );
 }
+
+#[test]
+fn methods_computed_in_step_give_the_bits_each_gives_alone() {
+    // A run advances every method on the same noise piece by piece, and the pieces
+    // differ: blocks for raw, segments of two lengths, the whole series for overlapping
+    // segments and for a compensated method. None may change another's bits.
+    use insbench::engine::Prepared;
+    use insbench::scenario::Scenario;
+    let methods = [
+        "[[method]]\nlabel = \"NSY\"\nkind = \"raw\"\n",
+        "[[method]]\nlabel = \"W\"\nkind = \"wavelet\"\nsegmentation = { segment_s = 5.0 }\n\
+         params = { wavelet = \"db3\", level = 3, threshold = \"rigrsure\", mode = \"soft\", rescaling = \"one\" }\n",
+        "[[method]]\nlabel = \"F\"\nkind = \"fos\"\nsegmentation = { segment_s = 7.0 }\n\
+         params = { band_hz = [0.0, 0.6] }\n",
+        "[[method]]\nlabel = \"MA\"\nkind = \"moving_average\"\n\
+         segmentation = { segment_s = 6.0, overlap_s = 1.0 }\nparams = { window_s = 0.5 }\n",
+        "[[method]]\nlabel = \"C\"\nkind = \"moving_average\"\ncompensate = \"nav\"\n\
+         segmentation = { segment_s = 4.0 }\nparams = { window_s = 0.5 }\n",
+    ];
+    let prepared = |dir: &Path, m: &str| {
+        std::fs::create_dir_all(dir).unwrap();
+        let s = common::small_scenario(dir, 4, 4, m);
+        Prepared::new(Scenario::load(&s).unwrap()).unwrap()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let all = prepared(&dir.path().join("all"), &methods.concat());
+    let seed = all.scenario.seed;
+    // Run 3 keeps its series, run 1 does not.
+    for run in [1, 3] {
+        let together = all.run(seed, run).unwrap();
+        assert_eq!(together.methods.len(), methods.len());
+        for (mi, m) in methods.iter().enumerate() {
+            let alone = prepared(&dir.path().join(format!("m{mi}")), m)
+                .run(seed, run)
+                .unwrap();
+            let (t, a) = (&together.methods[mi], &alone.methods[0]);
+            // Debug prints every float in its shortest round-trip form: equal text, equal bits.
+            let bits = |r: &insbench::engine::runner::MethodRun| {
+                format!(
+                    "{:?} {:?} {:?} {:?} {:?} {:?}",
+                    r.whole, r.outages, r.rmse, r.fos_terms, r.kf, r.series
+                )
+            };
+            assert_eq!(bits(t), bits(a), "run {run}, method {mi}");
+            assert_eq!(t.series.is_some(), run == 3);
+        }
+    }
+}
