@@ -599,13 +599,7 @@ fn compute_chunks(
         .sum();
     let total: usize = chunks.iter().map(Vec::len).sum();
     let bar = progress_bar(opts.progress, todo);
-    let mut builder = rayon::ThreadPoolBuilder::new();
-    if let Some(j) = opts.jobs {
-        builder = builder.num_threads(j);
-    }
-    let pool = builder
-        .build()
-        .map_err(|e| Error::Internal(format!("cannot start worker threads: {e}")))?;
+    let pool = worker_pool(opts.jobs)?;
     for (&j, kept) in pending.iter().zip(&kept) {
         let missing: Vec<u64> = chunks[j][kept.len()..].to_vec();
         let mut files = ChunkFiles::new(prepared, seed, (out, j), manifest, kept)?;
@@ -628,6 +622,17 @@ fn compute_chunks(
     }
     bar.finish_and_clear();
     Ok((todo, total))
+}
+
+/// The worker threads: `jobs` of them, or one per core.
+fn worker_pool(jobs: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = jobs {
+        builder = builder.num_threads(j);
+    }
+    builder
+        .build()
+        .map_err(|e| Error::Internal(format!("cannot start worker threads: {e}")))
 }
 
 /// The runs `missing` of chunk `j` on the workers of `pool`, each run's rows handed to
