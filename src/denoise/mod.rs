@@ -278,39 +278,24 @@ impl AxisMethods {
         Ok(())
     }
 
-    /// De-noise all six axes of `imu` as they are (no compensation).
+    /// De-noise all six axes of `imu` as they are (no compensation), piece by piece as
+    /// the engine does (see [`Pieces`]).
     pub fn apply_plain(&self, imu: &ImuSeries) -> Result<(ImuSeries, Vec<Vec<SegmentReport>>)> {
         let n = imu.len();
         let mut axes: [Vec<f64>; 6] = std::array::from_fn(|_| vec![0.0; n]);
-        let reports = self.apply_blocks(imu, |k0, block| {
-            for (all, b) in axes.iter_mut().zip(block) {
-                all[k0..k0 + b.len()].copy_from_slice(b);
+        let mut pieces = Pieces::new(self, n, imu.fs_hz);
+        while let Some((a, b)) = pieces.next_piece() {
+            let x = std::array::from_fn(|i| &imu.axes[i][a..b]);
+            for (all, y) in axes.iter_mut().zip(pieces.make(self, x)?) {
+                all[a..b].copy_from_slice(&y);
             }
-            Ok(())
-        })?;
+        }
         let out = ImuSeries {
             fs_hz: imu.fs_hz,
             t_s: imu.t_s.clone(),
             axes,
         };
-        Ok((out, reports))
-    }
-
-    /// [`AxisMethods::apply_plain`] handed on in pieces (see [`Pieces`]), so the output
-    /// need not be held whole: `f(k0, axes)` gets samples `k0..` of the six outputs, in
-    /// order; the reports come back at the end.
-    pub fn apply_blocks(
-        &self,
-        imu: &ImuSeries,
-        mut f: impl FnMut(usize, [&[f64]; 6]) -> Result<()>,
-    ) -> Result<Vec<Vec<SegmentReport>>> {
-        let mut pieces = Pieces::new(self, imu.len(), imu.fs_hz);
-        while let Some((a, b)) = pieces.next_piece() {
-            let x = std::array::from_fn(|i| &imu.axes[i][a..b]);
-            let out = pieces.make(self, x)?;
-            f(a, std::array::from_fn(|i| out[i].as_slice()))?;
-        }
-        Ok(pieces.finish())
+        Ok((out, pieces.finish()))
     }
 }
 

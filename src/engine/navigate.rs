@@ -238,9 +238,8 @@ impl<'a> FreeInertial<'a> {
             };
             self.whole.push(epoch_error(earth, r1, &self.s), &self.s);
             for w in &mut self.windows {
-                if let Some(t) = w.trace.as_mut()
-                    && w.done.is_none()
-                {
+                // A window's trace is there from its first epoch to its last.
+                if let Some(t) = w.trace.as_mut() {
                     w.s = nav::step(earth, &w.s, g, a, dt);
                     t.push(epoch_error(earth, r1, &w.s), &w.s);
                 }
