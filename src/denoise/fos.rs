@@ -36,16 +36,19 @@ macro_rules! simd_fn {
 mod search;
 mod tables;
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::fmt;
 use std::sync::{Arc, Mutex};
+
+use realfft::num_complex::Complex;
 
 use serde::Deserialize;
 
 use super::{Denoiser, SegmentDetail, params_from_table};
 use crate::error::{Error, Result};
-use search::{Cand, ConstMode, RunCfg, RunOut, Search, SharedCross, Stop};
-use tables::TableCache;
+use search::{Cand, ConstMode, Prior, RunCfg, RunOut, Search, SharedCross, Stop};
+use tables::{TableCache, Tables, for_grid};
 
 /// One selected FOS term (a cos/sin pair at one frequency, or the constant).
 #[derive(Debug, Clone, PartialEq)]
@@ -274,11 +277,43 @@ pub struct FosFit {
     pub synthesized: Vec<f64>,
 }
 
-/// Cross-product columns of one candidate set, one slot per function.
-type CrossSlots = Arc<SharedCross>;
+/// The candidates of one segment length and rate, with their shared
+/// cross-product columns (one slot per function).
+struct Grid {
+    cands: Vec<Cand>,
+    prior: Prior,
+    shared: SharedCross,
+}
+
+/// Candidate grids keyed by (N, fs bits).
+type GridMap = HashMap<(usize, u64), Arc<Grid>>;
 
 /// Most (N, fs) candidate sets whose cross products are kept.
 const MAX_CROSS_SETS: usize = 8;
+
+/// Buffers one thread reuses from segment to segment, so that a warm fit
+/// allocates little beyond its result (docs/fos-fast-path.md).
+#[derive(Default)]
+struct FitScratch {
+    /// The zero-padded segment; the FFT also uses it as scratch.
+    fft_in: Vec<f64>,
+    /// The segment's spectrum.
+    spec: Vec<Complex<f64>>,
+    /// The FFT's own scratch.
+    fft_scratch: Vec<Complex<f64>>,
+    /// mean(y cos ω n), mean(y sin ω n) per candidate.
+    ycos: Vec<f64>,
+    ysin: Vec<f64>,
+    /// Sampled rows of members whose frequency the tables do not keep.
+    rows: Vec<f64>,
+    /// The search's buffers.
+    search: search::Scratch,
+}
+
+thread_local! {
+    /// This thread's [`FitScratch`].
+    static SCRATCH: RefCell<FitScratch> = RefCell::default();
+}
 
 /// FOS de-noiser: validated parameters plus a cache of FFT plans and tables.
 #[derive(Clone)]
@@ -287,7 +322,7 @@ pub struct Fos {
     cache: Arc<TableCache>,
     /// Cross-product columns of the band candidates per (N, fs bits): the same
     /// for every segment of one length, like the tables (docs/fos-fast-path.md).
-    cross: Arc<Mutex<HashMap<(usize, u64), CrossSlots>>>,
+    cross: Arc<Mutex<GridMap>>,
 }
 
 impl fmt::Debug for Fos {
@@ -305,72 +340,43 @@ fn grid_range(r: [f64; 2], l: usize, fs: f64) -> (usize, usize) {
     (lo.min(cap + 1.0) as usize, hi.min(cap) as usize)
 }
 
-/// Call `f(n, (k·n) mod L)` for n = 0..len: the table index of the angle
-/// 2πkn/L (t = n/fs), reduced exactly in integers without a division per sample.
-#[inline]
-fn for_grid(k: usize, l: usize, len: usize, mut f: impl FnMut(usize, usize)) {
-    let step = k % l;
-    let mut j = 0;
-    for i in 0..len {
-        f(i, j);
-        j += step;
-        if j >= l {
-            j -= l;
-        }
+/// p_m(n) = cos or sin(2πk_m n/L), n < N, for every member m: the tables'
+/// cached rows, or rows sampled into `own` where the tables keep none.
+fn sampled_rows<'t>(s: &Search<'_>, t: &'t Tables, own: &'t mut Vec<f64>) -> Vec<&'t [f64]> {
+    let n = t.n;
+    let cached: Vec<Option<&'t [f64]>> = s
+        .members
+        .iter()
+        .map(|m| t.rows_of(s.cands[m.cand].k))
+        .collect();
+    own.clear();
+    for (m, _) in s.members.iter().zip(&cached).filter(|(_, c)| c.is_none()) {
+        let tab = if m.sin { &t.sin } else { &t.cos };
+        let k = s.cands[m.cand].k;
+        let start = own.len();
+        own.resize(start + n, 0.0);
+        for_grid(k, t.l, n, |i, j| own[start + i] = tab[j]);
     }
-}
-
-/// p_m(n) = cos or sin(2πk_m n/L) for every member m and n < len, row after row.
-fn sampled_rows(s: &Search<'_>, t: &tables::Tables, len: usize) -> Vec<f64> {
-    let mut rows = vec![0.0; s.members.len() * len];
-    let mut m = 0;
-    let mut chunks = rows.chunks_exact_mut(len);
-    while m < s.members.len() {
-        let mem = &s.members[m];
-        let k = s.cands[mem.cand].k;
-        let row = chunks.next().unwrap_or_default();
-        // A cos member directly followed by the sin of the same frequency (a
-        // pair) shares one walk over the table index.
-        if !mem.sin
-            && s.members
-                .get(m + 1)
-                .is_some_and(|n| n.cand == mem.cand && n.sin)
-        {
-            let row2 = chunks.next().unwrap_or_default();
-            sample_pair(k, t, row, row2);
-            m += 2;
-        } else {
-            let tab = if mem.sin { &t.sin } else { &t.cos };
-            sample_one(k, t.l, tab, row);
-            m += 1;
-        }
-    }
-    rows
-}
-
-/// `row(n) = tab[(k n) mod L]`.
-fn sample_one(k: usize, l: usize, tab: &[f64], row: &mut [f64]) {
-    for_grid(k, l, row.len(), |i, j| row[i] = tab[j]);
-}
-
-/// `rc(n) = cos`, `rs(n) = sin` of 2πkn/L from the tables.
-fn sample_pair(k: usize, t: &tables::Tables, rc: &mut [f64], rs: &mut [f64]) {
-    let n = rc.len();
-    let rs = &mut rs[..n];
-    for_grid(k, t.l, n, |i, j| {
-        rc[i] = t.cos[j];
-        rs[i] = t.sin[j];
-    });
+    let own: &'t Vec<f64> = own;
+    let mut next = own.chunks_exact(n);
+    s.members
+        .iter()
+        .zip(cached)
+        .map(|(m, c)| match c {
+            Some(r) if m.sin => &r[n..2 * n],
+            Some(r) => &r[..n],
+            None => next.next().unwrap_or_default(),
+        })
+        .collect()
 }
 
 /// Σ_n r(n)·p_m(n) for every row m of `rows`, each summed in n order from 0.0
 /// (as a single loop would), eight rows at a time so that the additions of
 /// different rows overlap instead of waiting on one another.
-fn dots(r: &[f64], rows: &[f64], len: usize) -> Vec<f64> {
+fn dots(r: &[f64], rows: &[&[f64]], len: usize) -> Vec<f64> {
     const B: usize = 8;
-    let n_rows = rows.len() / len.max(1);
-    let mut out = vec![0.0; n_rows];
-    for (blk, o) in rows.chunks(B * len).zip(out.chunks_mut(B)) {
+    let mut out = vec![0.0; rows.len()];
+    for (blk, o) in rows.chunks(B).zip(out.chunks_mut(B)) {
         dots_block(&r[..len], blk, len, o);
     }
     out
@@ -378,18 +384,18 @@ fn dots(r: &[f64], rows: &[f64], len: usize) -> Vec<f64> {
 
 simd_fn! {
     /// [`dots`] for up to eight rows.
-    fn dots_block(r: &[f64], blk: &[f64], len: usize, out: &mut [f64]) {
+    fn dots_block(r: &[f64], blk: &[&[f64]], len: usize, out: &mut [f64]) {
         let mut acc = [0.0f64; 8];
-        if blk.len() == 8 * len {
-            let rs: [&[f64]; 8] = std::array::from_fn(|c| &blk[c * len..(c + 1) * len]);
+        if blk.len() == 8 {
+            let rs: [&[f64]; 8] = std::array::from_fn(|c| &blk[c][..len]);
             for (i, &ri) in r.iter().enumerate() {
                 for (a, row) in acc.iter_mut().zip(&rs) {
                     *a += ri * row[i];
                 }
             }
         } else {
-            for (a, row) in acc.iter_mut().zip(blk.chunks_exact(len)) {
-                for (ri, p) in r.iter().zip(row) {
+            for (a, row) in acc.iter_mut().zip(blk) {
+                for (ri, p) in r.iter().zip(&row[..len]) {
                     *a += ri * p;
                 }
             }
@@ -401,10 +407,10 @@ simd_fn! {
 
 simd_fn! {
     /// `resid(n) −= Σ_m a_m p_m(n)`, members subtracted in order per sample.
-    fn subtract_model(resid: &mut [f64], rows: &[f64], a: &[f64]) {
+    fn subtract_model(resid: &mut [f64], rows: &[&[f64]], a: &[f64]) {
         let n = resid.len();
-        for (row, am) in rows.chunks_exact(n).zip(a) {
-            for (r, p) in resid.iter_mut().zip(row) {
+        for (row, am) in rows.iter().zip(a) {
+            for (r, p) in resid.iter_mut().zip(&row[..n]) {
                 *r -= am * p;
             }
         }
@@ -413,14 +419,7 @@ simd_fn! {
 
 /// `out(n) += a_c cos(2πkn/L) + a_s sin(2πkn/L)`, with the sampled rows of the
 /// members where the model has them and the tables otherwise.
-fn synthesize(
-    out: &mut [f64],
-    ac: f64,
-    as_: f64,
-    rows: [Option<&[f64]>; 2],
-    k: usize,
-    t: &tables::Tables,
-) {
+fn synthesize(out: &mut [f64], ac: f64, as_: f64, rows: [Option<&[f64]>; 2], k: usize, t: &Tables) {
     let n = out.len();
     let sample = |tab: &[f64]| {
         let mut v = vec![0.0; n];
@@ -505,47 +504,65 @@ impl Fos {
         out
     }
 
-    /// Shared cross-product slots: every column up to the band's top (a
-    /// prefix, as candidates ascend) and a bounded number above it.
-    fn cross_slots(&self, n: usize, fs: f64, cands: &[Cand], l: usize) -> CrossSlots {
-        let (_, bhi) = grid_range(self.params.band_hz, l, fs);
-        let prefix = cands.iter().take_while(|c| c.k <= bhi).count();
+    /// The candidates of (N, fs) and their shared cross-product slots: every
+    /// column up to the band's top (a prefix, as candidates ascend) and a
+    /// bounded number above it.
+    fn grid(&self, n: usize, fs: f64, t: &Tables) -> Arc<Grid> {
         // A poisoned lock only means another thread panicked mid-insert of
         // write-once slots: the map is still consistent.
         let mut map = self.cross.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(s) = map.get(&(n, fs.to_bits())) {
-            return Arc::clone(s);
+        if let Some(g) = map.get(&(n, fs.to_bits())) {
+            return Arc::clone(g);
         }
         if map.len() >= MAX_CROSS_SETS {
             map.clear();
         }
-        let slots: CrossSlots = Arc::new(SharedCross::new(cands.len(), prefix));
-        map.insert((n, fs.to_bits()), Arc::clone(&slots));
-        slots
+        let cands = self.candidates(n, fs);
+        let (_, bhi) = grid_range(self.params.band_hz, n * self.params.resolution, fs);
+        let prefix = cands.iter().take_while(|c| c.k <= bhi).count();
+        let shared = SharedCross::new(cands.len(), prefix);
+        let prior = Prior::new(t, &cands);
+        let g = Arc::new(Grid {
+            cands,
+            prior,
+            shared,
+        });
+        map.insert((n, fs.to_bits()), Arc::clone(&g));
+        g
     }
 
     /// Fit one segment and synthesise the de-noised segment.
     pub fn fit(&self, y: &[f64], fs_hz: f64) -> Result<FosFit> {
         check_segment(y, fs_hz)?;
-        let n = y.len();
-        let p = &self.params;
         // Scaling by max|y| keeps y² finite for huge inputs; results are scaled back.
         let scale = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        if n == 0 || scale == 0.0 {
-            return Ok(FosFit::empty(n));
+        if y.is_empty() || scale == 0.0 {
+            return Ok(FosFit::empty(y.len()));
         }
-        let t = self.cache.get(n, p.resolution);
-        let sp = Spectrum::of(y, scale, &t)?;
+        SCRATCH.with_borrow_mut(|sc| self.fit_scaled(y, fs_hz, scale, sc))
+    }
+
+    /// [`Fos::fit`] of a segment with max|y| = `scale` > 0, in this thread's buffers.
+    fn fit_scaled(&self, y: &[f64], fs_hz: f64, scale: f64, sc: &mut FitScratch) -> Result<FosFit> {
+        let n = y.len();
+        let t = self.cache.get(n, self.params.resolution);
+        let sp = Spectrum::of(y, scale, &t, sc)?;
+        let grid = self.grid(n, fs_hz, &t);
         let nf = n as f64;
-        let cands = self.candidates(n, fs_hz);
-        let ycos = cands.iter().map(|c| sp.spec[c.k].re / nf).collect();
-        let ysin = cands.iter().map(|c| -sp.spec[c.k].im / nf).collect();
-        let n_cands = cands.iter().filter(|c| c.selectable).count();
-        let shared = self.cross_slots(n, fs_hz, &cands, t.l);
-        let mut s = Search::new(&t, cands, ycos, ysin, p.collinearity_floor, shared);
+        sc.ycos.clear();
+        sc.ycos
+            .extend(grid.cands.iter().map(|c| sc.spec[c.k].re / nf));
+        sc.ysin.clear();
+        sc.ysin
+            .extend(grid.cands.iter().map(|c| -sc.spec[c.k].im / nf));
+        let n_cands = grid.cands.iter().filter(|c| c.selectable).count();
+        let floor = self.params.collinearity_floor;
+        let corr = (&sc.ycos[..], &sc.ysin[..]);
+        let cands = (&grid.cands[..], &grid.prior);
+        let mut s = Search::new(&t, cands, corr, floor, &grid.shared, &mut sc.search);
         let out = s.run(&self.run_cfg(n, &sp));
         // The members sampled on the segment, one row of N per member.
-        let rows = sampled_rows(&s, &t, n);
+        let rows = sampled_rows(&s, &t, &mut sc.rows);
         let a = refined(&s, &rows, sp.ys, n);
         let (terms, synthesized) = self.terms(&s, &out, &a, &rows, &t, fs_hz, scale);
         let s2 = scale * scale;
@@ -591,8 +608,8 @@ impl Fos {
         s: &Search<'_>,
         out: &RunOut,
         a: &[f64],
-        rows: &[f64],
-        t: &tables::Tables,
+        rows: &[&[f64]],
+        t: &Tables,
         fs_hz: f64,
         scale: f64,
     ) -> (Vec<FosTerm>, Vec<f64>) {
@@ -610,7 +627,7 @@ impl Fos {
             let (mut rc, mut rs) = (None, None);
             for _ in 0..g.n_members() {
                 let m = &s.members[mi];
-                let row = &rows[mi * n..(mi + 1) * n];
+                let row = rows[mi];
                 if m.sin {
                     as_ = a[mi] * scale;
                     rs = Some(row);
@@ -664,10 +681,10 @@ fn check_segment(y: &[f64], fs_hz: f64) -> Result<()> {
     Ok(())
 }
 
-/// The scaled segment and its zero-padded spectrum, mean square and variance.
+/// The scaled segment, its mean square and variance (its zero-padded
+/// spectrum is left in the scratch).
 struct Spectrum {
     ys: Vec<f64>,
-    spec: Vec<realfft::num_complex::Complex<f64>>,
     mean_square: f64,
     variance: f64,
 }
@@ -675,23 +692,26 @@ struct Spectrum {
 impl Spectrum {
     /// Correlations with y for every grid frequency from one zero-padded FFT:
     /// Y_k = Σ y_n e^{−i2πkn/L}, so Σ y cos = Re Y_k and Σ y sin = −Im Y_k.
-    fn of(y: &[f64], scale: f64, t: &tables::Tables) -> Result<Spectrum> {
+    fn of(y: &[f64], scale: f64, t: &Tables, sc: &mut FitScratch) -> Result<Spectrum> {
         let n = y.len();
         // The FFT uses its input as scratch, so the scaled segment is kept apart.
         let ys: Vec<f64> = y.iter().map(|v| v / scale).collect();
-        let mut buf = vec![0.0; t.l];
-        buf[..n].copy_from_slice(&ys);
-        let mut spec = t.fft.make_output_vec();
+        let buf = &mut sc.fft_in;
+        buf.clear();
+        buf.extend_from_slice(&ys);
+        buf.resize(t.l, 0.0);
+        let zero = Complex::new(0.0, 0.0);
+        sc.spec.resize(t.l / 2 + 1, zero);
+        sc.fft_scratch.resize(t.fft.get_scratch_len(), zero);
         t.fft
-            .process(&mut buf, &mut spec)
+            .process_with_scratch(buf, &mut sc.spec, &mut sc.fft_scratch)
             .map_err(|e| Error::Internal(format!("FOS: FFT failed: {e}")))?;
         let nf = n as f64;
         let mean_square = ys.iter().map(|v| v * v).sum::<f64>() / nf;
-        let mean = spec[0].re / nf;
+        let mean = sc.spec[0].re / nf;
         let variance = (mean_square - mean * mean).max(0.0);
         Ok(Spectrum {
             ys,
-            spec,
             mean_square,
             variance,
         })
@@ -702,7 +722,7 @@ impl Spectrum {
 /// (corrected semi-normal equations, Björck 1987, BIT 27:534): FOS works on the normal
 /// equations, whose rounding error grows with cond(A)², while the refined weights are as
 /// accurate as a QR least-squares fit. Cost O(N·M).
-fn refined(s: &Search<'_>, rows: &[f64], ys: Vec<f64>, n: usize) -> Vec<f64> {
+fn refined(s: &Search<'_>, rows: &[&[f64]], ys: Vec<f64>, n: usize) -> Vec<f64> {
     let mut a = s.coefficients();
     if !a.is_empty() {
         let mut resid = ys;
@@ -760,6 +780,52 @@ impl Denoiser for Fos {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A motion-like segment: slow sinusoids, one fast one and a little noise.
+    fn segment(n: usize, seed: u64) -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                let t = i as f64 / 75.0;
+                let h = ((i as u64 + seed).wrapping_mul(2654435761) % 1000) as f64 / 1000.0;
+                (0.9 * t).sin() + 0.5 * (2.1 * t + 0.3).cos() + 0.3 * (33.0 * t).sin() + 0.2 * h
+            })
+            .collect()
+    }
+
+    /// The thread's reused buffers and the warm row and grid caches change no
+    /// bit: fits of mixed lengths in one thread, against each in a fresh
+    /// thread with a fresh de-noiser (and, last, with the row cache full, so
+    /// that every member is sampled into the scratch instead).
+    #[test]
+    fn reused_buffers_and_caches_change_no_bit() {
+        let p = FosParams::table2(0.6, 2);
+        let cases = [(1125usize, 1u64), (300, 2), (1125, 3), (301, 4), (1125, 1)];
+        let warm = Fos::new(p.clone(), "t").unwrap();
+        let mut warm_out = Vec::new();
+        for &(n, seed) in &cases {
+            warm_out.push(format!("{:?}", warm.fit(&segment(n, seed), 75.0).unwrap()));
+        }
+        for (&(n, seed), got) in cases.iter().zip(&warm_out) {
+            let p = p.clone();
+            let fresh = std::thread::spawn(move || {
+                let fos = Fos::new(p, "t").unwrap();
+                format!("{:?}", fos.fit(&segment(n, seed), 75.0).unwrap())
+            })
+            .join()
+            .unwrap();
+            assert_eq!(got, &fresh, "N = {n}, seed {seed}");
+        }
+        let full = Fos::new(p, "t").unwrap();
+        let t = full.cache.get(1125, full.params.resolution);
+        let kept = (0..=t.l / 2)
+            .rev()
+            .filter(|&k| t.rows_of(k).is_some())
+            .count();
+        assert!(kept < t.l / 2, "the row cache must be bounded");
+        // Filled from the top: the band's rows, where the picks are, are not kept.
+        let got = format!("{:?}", full.fit(&segment(1125, 1), 75.0).unwrap());
+        assert_eq!(got, warm_out[0]);
+    }
 
     #[test]
     fn grid_range_absorbs_rounding() {

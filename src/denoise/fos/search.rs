@@ -7,8 +7,8 @@
 //! residuals D(m,m), C(m) and, per frequency, the cos–sin cross term
 //! D(s, c): a selection step costs O(K·M), the search O(K·M²).
 
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Arc, OnceLock};
 
 use super::tables::Tables;
 
@@ -95,11 +95,31 @@ pub(crate) struct PairEval {
     pub use_sin: bool,
 }
 
+/// Buffers one thread reuses from segment to segment: a warm search
+/// allocates almost nothing (docs/fos-fast-path.md).
+#[derive(Default)]
+pub(crate) struct Scratch {
+    /// Spare K-vectors (residuals, columns, the Q scan).
+    bufs: Vec<Vec<f64>>,
+    /// The per-search cross-product slots, emptied between searches.
+    cross: Vec<Option<Box<[f64]>>>,
+}
+
+impl Scratch {
+    /// A buffer holding a copy of `src`.
+    fn copy_of(&mut self, src: &[f64]) -> Vec<f64> {
+        let mut v = self.bufs.pop().unwrap_or_default();
+        v.clear();
+        v.extend_from_slice(src);
+        v
+    }
+}
+
 /// Candidates, their correlations with y and the Gram–Schmidt state.
 pub(crate) struct Search<'a> {
     t: &'a Tables,
     /// Candidate frequencies; index 0 is the constant (k = 0).
-    pub cands: Vec<Cand>,
+    pub cands: &'a [Cand],
     p2c: Vec<f64>,
     p2s: Vec<f64>,
     floor: f64,
@@ -114,13 +134,99 @@ pub(crate) struct Search<'a> {
     cross: Vec<Option<Box<[f64]>>>,
     /// The same columns shared by every segment of this length and rate, for
     /// the first candidates (the band, where the picks are); slot 2f + sin.
-    shared: Arc<SharedCross>,
-    /// Column buffers of removed members, reused by later ones.
-    spare: Vec<Vec<f64>>,
+    shared: &'a SharedCross,
+    /// The thread's spare buffers: taken by new columns, given back by removed
+    /// members and, when the search ends, by everything else.
+    scratch: &'a mut Scratch,
     /// Scratch for the Q of every candidate in [`Search::best`].
     qbuf: Vec<f64>,
     /// Selected functions in order.
     pub members: Vec<Member>,
+}
+
+impl Drop for Search<'_> {
+    fn drop(&mut self) {
+        let sc = &mut *self.scratch;
+        let r = std::mem::replace(&mut self.resid, Resid::empty());
+        sc.bufs.extend(r.into_bufs());
+        if let Some((_, r)) = self.saved.take() {
+            sc.bufs.extend(r.into_bufs());
+        }
+        for m in self.members.drain(..) {
+            sc.bufs.extend([m.colc, m.cols]);
+        }
+        let (p2c, p2s, q) = (
+            std::mem::take(&mut self.p2c),
+            std::mem::take(&mut self.p2s),
+            std::mem::take(&mut self.qbuf),
+        );
+        sc.bufs.extend([p2c, p2s, q]);
+        let mut cross = std::mem::take(&mut self.cross);
+        cross.clear();
+        sc.cross = cross;
+    }
+}
+
+impl Resid {
+    /// No vectors (what a dropped search leaves behind).
+    fn empty() -> Resid {
+        Resid {
+            dd_c: Vec::new(),
+            dd_s: Vec::new(),
+            cc_c: Vec::new(),
+            cc_s: Vec::new(),
+            cs: Vec::new(),
+        }
+    }
+
+    /// A copy in buffers from the scratch.
+    fn copy_in(&self, sc: &mut Scratch) -> Resid {
+        Resid {
+            dd_c: sc.copy_of(&self.dd_c),
+            dd_s: sc.copy_of(&self.dd_s),
+            cc_c: sc.copy_of(&self.cc_c),
+            cc_s: sc.copy_of(&self.cc_s),
+            cs: sc.copy_of(&self.cs),
+        }
+    }
+
+    /// The five vectors, for reuse.
+    fn into_bufs(self) -> [Vec<f64>; 5] {
+        [self.dd_c, self.dd_s, self.cc_c, self.cc_s, self.cs]
+    }
+}
+
+/// D(m, m) and D(sin m, cos m) of every candidate before any function is
+/// selected: they depend on the grid only, so segments of one length share them.
+pub(crate) struct Prior {
+    dd_c: Vec<f64>,
+    dd_s: Vec<f64>,
+    cs: Vec<f64>,
+}
+
+impl Prior {
+    /// The closed forms for `cands` on the grid of `t`.
+    pub fn new(t: &Tables, cands: &[Cand]) -> Prior {
+        let l = t.l as isize;
+        let mut p = Prior {
+            dd_c: Vec::with_capacity(cands.len()),
+            dd_s: Vec::with_capacity(cands.len()),
+            cs: Vec::with_capacity(cands.len()),
+        };
+        for c in cands {
+            let two_k = wrap(2 * c.k as isize, l);
+            // cos² = ½(1 + cos 2ωn), sin² = ½(1 − cos 2ωn), sin·cos = ½ sin 2ωn.
+            p.dd_c.push(0.5 * (1.0 + t.sc[two_k]));
+            if c.has_sin {
+                p.dd_s.push(0.5 * (1.0 - t.sc[two_k]));
+                p.cs.push(0.5 * t.ss[two_k]);
+            } else {
+                p.dd_s.push(0.0);
+                p.cs.push(0.0);
+            }
+        }
+        p
+    }
 }
 
 /// Index of θ = 2πj/L in the tables for |j| ≤ L.
@@ -134,50 +240,55 @@ impl<'a> Search<'a> {
     /// Start a search: `ycos[i]`, `ysin[i]` are mean(y cos ω_i n), mean(y sin ω_i n).
     pub fn new(
         t: &'a Tables,
-        cands: Vec<Cand>,
-        ycos: Vec<f64>,
-        ysin: Vec<f64>,
+        (cands, prior): (&'a [Cand], &Prior),
+        (ycos, ysin): (&[f64], &[f64]),
         floor: f64,
-        shared: Arc<SharedCross>,
+        shared: &'a SharedCross,
+        scratch: &'a mut Scratch,
     ) -> Self {
-        let l = t.l as isize;
-        let mut dd_c = Vec::with_capacity(cands.len());
-        let mut dd_s = Vec::with_capacity(cands.len());
-        let mut cs = Vec::with_capacity(cands.len());
-        for c in &cands {
-            let two_k = wrap(2 * c.k as isize, l);
-            // cos² = ½(1 + cos 2ωn), sin² = ½(1 − cos 2ωn), sin·cos = ½ sin 2ωn.
-            dd_c.push(0.5 * (1.0 + t.sc[two_k]));
-            if c.has_sin {
-                dd_s.push(0.5 * (1.0 - t.sc[two_k]));
-                cs.push(0.5 * t.ss[two_k]);
-            } else {
-                dd_s.push(0.0);
-                cs.push(0.0);
-            }
-        }
-        let ysin = cands
-            .iter()
-            .zip(ysin)
-            .map(|(c, v)| if c.has_sin { v } else { 0.0 })
-            .collect();
+        let (dd_c, dd_s, cs) = (
+            scratch.copy_of(&prior.dd_c),
+            scratch.copy_of(&prior.dd_s),
+            scratch.copy_of(&prior.cs),
+        );
+        let mut take = || {
+            let mut v = scratch.bufs.pop().unwrap_or_default();
+            v.clear();
+            v
+        };
+        let mut cc_s = take();
+        cc_s.extend(
+            cands
+                .iter()
+                .zip(ysin)
+                .map(|(c, &v)| if c.has_sin { v } else { 0.0 }),
+        );
+        let mut qbuf = take();
+        qbuf.resize(cands.len(), 0.0);
+        let (p2c, p2s, cc_c) = (
+            scratch.copy_of(&dd_c),
+            scratch.copy_of(&dd_s),
+            scratch.copy_of(ycos),
+        );
+        let mut cross = std::mem::take(&mut scratch.cross);
+        cross.resize(2 * cands.len(), None);
         Search {
             t,
-            p2c: dd_c.clone(),
-            p2s: dd_s.clone(),
+            p2c,
+            p2s,
             floor,
             resid: Resid {
                 dd_c,
                 dd_s,
-                cc_c: ycos,
-                cc_s: ysin,
+                cc_c,
+                cc_s,
                 cs,
             },
             saved: None,
-            cross: vec![None; 2 * cands.len()],
+            cross,
             shared,
-            spare: Vec::new(),
-            qbuf: vec![0.0; cands.len()],
+            scratch,
+            qbuf,
             cands,
             members: Vec::new(),
         }
@@ -328,7 +439,7 @@ impl<'a> Search<'a> {
 
     /// A zeroed-or-reused buffer of length `k` (its contents are overwritten).
     fn take_buf(&mut self, k: usize) -> Vec<f64> {
-        let mut v = self.spare.pop().unwrap_or_default();
+        let mut v = self.scratch.bufs.pop().unwrap_or_default();
         v.resize(k, 0.0);
         v
     }
@@ -358,7 +469,16 @@ impl<'a> Search<'a> {
         cols.copy_from_slice(&x[k..2 * k]);
         // D(m, r) = mean(p_m p_r) − Σ_{i<r} α_{ri} D(m, i)   (eq. 10); per element
         // the members are subtracted in order, as the rounding of main expects.
-        for (a, mem) in alpha.iter().zip(&self.members) {
+        // Four members per pass over the columns, in order per element.
+        let quads = alpha.len() / 4;
+        for q in 0..quads {
+            let (a, mems) = (&alpha[4 * q..4 * q + 4], &self.members[4 * q..4 * q + 4]);
+            let a = [a[0], a[1], a[2], a[3]];
+            let yc = std::array::from_fn(|j| &mems[j].colc[..]);
+            let ys = std::array::from_fn(|j| &mems[j].cols[..]);
+            sub_scaled4(&mut colc, &mut cols, a, yc, ys);
+        }
+        for (a, mem) in alpha.iter().zip(&self.members).skip(4 * quads) {
             sub_scaled(&mut colc, &mut cols, *a, &mem.colc, &mem.cols);
         }
         update_resid(&mut self.resid, &colc, &cols, d, c);
@@ -375,7 +495,10 @@ impl<'a> Search<'a> {
 
     /// Save the residuals of the current model, the point [`Search::truncate`] returns to.
     pub fn checkpoint(&mut self) {
-        self.saved = Some((self.members.len(), self.resid.clone()));
+        if let Some((_, r)) = self.saved.take() {
+            self.scratch.bufs.extend(r.into_bufs());
+        }
+        self.saved = Some((self.members.len(), self.resid.copy_in(self.scratch)));
     }
 
     /// Drop every function from index `p` on, restoring the residuals; `p`
@@ -393,8 +516,7 @@ impl<'a> Search<'a> {
         );
         self.resid.clone_from(r);
         for m in self.members.drain(p..) {
-            self.spare.push(m.colc);
-            self.spare.push(m.cols);
+            self.scratch.bufs.extend([m.colc, m.cols]);
         }
     }
 
@@ -741,6 +863,25 @@ simd_fn! {
 }
 
 simd_fn! {
+    /// Four [`sub_scaled`] steps in one pass: per element the same subtractions
+    /// in the same order (the same bits), with `xc`, `xs` read and written once.
+    fn sub_scaled4(xc: &mut [f64], xs: &mut [f64], a: [f64; 4], yc: [&[f64]; 4], ys: [&[f64]; 4]) {
+        let k = xc.len();
+        let xs = &mut xs[..k];
+        let (yc, ys) = (yc.map(|v| &v[..k]), ys.map(|v| &v[..k]));
+        for m in 0..k {
+            let (mut c, mut s) = (xc[m], xs[m]);
+            for j in 0..4 {
+                c -= a[j] * yc[j][m];
+                s -= a[j] * ys[j][m];
+            }
+            xc[m] = c;
+            xs[m] = s;
+        }
+    }
+}
+
+simd_fn! {
     /// Residual updates for a new function with columns `colc`, `cols`, D = `d`, C = `c`.
     fn update_resid(r: &mut Resid, colc: &[f64], cols: &[f64], d: f64, c: f64) {
         let k = colc.len();
@@ -777,19 +918,17 @@ simd_fn! {
         let (p2c, p2s) = (&p2c[..k], &p2s[..k]);
         for i in 0..k {
             let (dc, cc) = (ddc[i], ccc[i]);
-            let use_cos = p2c[i] > 0.0 && dc > 0.0 && dc >= floor * p2c[i];
+            // `&` rather than `&&`: no short-circuit branch, so the loop vectorizes.
+            let use_cos = (p2c[i] > 0.0) & (dc > 0.0) & (dc >= floor * p2c[i]);
             let qc = cc * cc / dc;
             let a = cs[i] / dc;
             let dss = if use_cos { dds[i] - a * cs[i] } else { dds[i] };
             let css = if use_cos { ccs[i] - a * cc } else { ccs[i] };
-            let use_sin = p2s[i] > 0.0 && dss > 0.0 && dss >= floor * p2s[i];
+            let use_sin = (p2s[i] > 0.0) & (dss > 0.0) & (dss >= floor * p2s[i]);
             let qs = css * css / dss;
-            q[i] = match (use_cos, use_sin) {
-                (true, true) => qc + qs,
-                (true, false) => qc,
-                (false, true) => qs,
-                (false, false) => f64::NEG_INFINITY,
-            };
+            let with_sin = if use_cos { qc + qs } else { qs };
+            let without = if use_cos { qc } else { f64::NEG_INFINITY };
+            q[i] = if use_sin { with_sin } else { without };
         }
     }
 }
@@ -823,10 +962,19 @@ mod tests {
                 .sum::<f64>()
                 / n as f64
         };
-        let ycos = cands.iter().map(|c| corr(&t.cos, c.k)).collect();
-        let ysin = cands.iter().map(|c| corr(&t.sin, c.k)).collect();
-        let shared = Arc::new(SharedCross::new(cands.len(), 3));
-        let mut s = Search::new(&t, cands, ycos, ysin, 1e-4, shared);
+        let ycos: Vec<f64> = cands.iter().map(|c| corr(&t.cos, c.k)).collect();
+        let ysin: Vec<f64> = cands.iter().map(|c| corr(&t.sin, c.k)).collect();
+        let shared = SharedCross::new(cands.len(), 3);
+        let mut scratch = Scratch::default();
+        let prior = Prior::new(&t, &cands);
+        let mut s = Search::new(
+            &t,
+            (&cands, &prior),
+            (&ycos, &ysin),
+            1e-4,
+            &shared,
+            &mut scratch,
+        );
         let mut taken = vec![false; s.cands.len()];
         taken[0] = true;
         for _ in 0..6 {

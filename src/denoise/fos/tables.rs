@@ -3,12 +3,18 @@
 //! synthesis, cached so repeated segments of one length never re-plan.
 
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use realfft::{RealFftPlanner, RealToComplex};
 
 /// Most (N, R) entries kept; real runs have one or two segment lengths.
 const MAX_ENTRIES: usize = 16;
+
+/// Most grid frequencies whose sampled cos/sin rows one [`Tables`] keeps
+/// (18 kB each for Table 2's N = 1125): picks cluster in the band, so this
+/// bounds memory without often missing.
+const MAX_ROWS: usize = 256;
 
 /// Exact `sin(π·m/d)` for integers: the argument is reduced in integers, so
 /// multiples of π give exactly 0 and large `m` lose no accuracy.
@@ -46,6 +52,8 @@ pub(crate) fn cos_pi_frac(m: i64, d: i64) -> f64 {
 
 /// Tables for segments of `n` samples on the grid ω = 2πj/L, L = n·r.
 pub(crate) struct Tables {
+    /// Segment length N.
+    pub n: usize,
     /// Grid length L = N·R.
     pub l: usize,
     /// Real FFT of length L.
@@ -58,6 +66,11 @@ pub(crate) struct Tables {
     pub cos: Vec<f64>,
     /// sin(2πj/L), j = 0..L, for synthesis.
     pub sin: Vec<f64>,
+    /// Sampled rows cos(2πkn/L) then sin(2πkn/L), n < N, per grid index k ≤ L/2,
+    /// filled on first use: they depend on k only, not on the signal.
+    rows: Box<[OnceLock<Box<[f64]>>]>,
+    /// Slots of `rows` filled so far (at most [`MAX_ROWS`]).
+    filled: AtomicUsize,
 }
 
 impl Tables {
@@ -83,14 +96,58 @@ impl Tables {
         let cos = (0..li).map(|j| cos_pi_frac(2 * j, li)).collect();
         let sin = (0..li).map(|j| sin_pi_frac(2 * j, li)).collect();
         Tables {
+            n,
             l,
             fft,
             sc,
             ss,
             cos,
             sin,
+            rows: (0..=l / 2).map(|_| OnceLock::new()).collect(),
+            filled: AtomicUsize::new(0),
         }
     }
+
+    /// The cached rows of grid index `k` (cos row, then sin row, N each), or
+    /// `None` once [`MAX_ROWS`] frequencies are kept and `k` is not one of them.
+    pub fn rows_of(&self, k: usize) -> Option<&[f64]> {
+        let n = self.n;
+        let slot = self.rows.get(k)?;
+        if slot.get().is_none() && self.filled.fetch_add(1, Ordering::Relaxed) >= MAX_ROWS {
+            return None;
+        }
+        Some(slot.get_or_init(|| {
+            let mut v = vec![0.0; 2 * n];
+            let (c, s) = v.split_at_mut(n);
+            sample_pair(k, self, c, s);
+            v.into_boxed_slice()
+        }))
+    }
+}
+
+/// Call `f(n, (k·n) mod L)` for n = 0..len: the table index of the angle
+/// 2πkn/L (t = n/fs), reduced exactly in integers without a division per sample.
+#[inline]
+pub(crate) fn for_grid(k: usize, l: usize, len: usize, mut f: impl FnMut(usize, usize)) {
+    let step = k % l;
+    let mut j = 0;
+    for i in 0..len {
+        f(i, j);
+        j += step;
+        if j >= l {
+            j -= l;
+        }
+    }
+}
+
+/// `rc(n) = cos`, `rs(n) = sin` of 2πkn/L from the tables.
+pub(crate) fn sample_pair(k: usize, t: &Tables, rc: &mut [f64], rs: &mut [f64]) {
+    let n = rc.len();
+    let rs = &mut rs[..n];
+    for_grid(k, t.l, n, |i, j| {
+        rc[i] = t.cos[j];
+        rs[i] = t.sin[j];
+    });
 }
 
 /// Thread-safe cache of [`Tables`] keyed by (N, R).
