@@ -506,3 +506,48 @@ fn methods_computed_in_step_give_the_bits_each_gives_alone() {
         }
     }
 }
+
+#[test]
+fn kept_reference_terms_give_the_bits_of_terms_computed_per_epoch() {
+    // A short reference keeps the reference side of every epoch error; a long one
+    // computes it at each epoch instead. Free-inertial and filtered runs alike must
+    // not see the difference.
+    use insbench::engine::Prepared;
+    use insbench::scenario::Scenario;
+    let gps = "[gps]\nrate_hz = 1.0\nhorizontal_cep50_m = 6.0\nvertical_p50_m = 11.0\n\
+               velocity_sigma_mps = 0.06\n\n[gps.filter]\ninit_horizontal_sigma_m = 3.0\n\
+               init_vertical_sigma_m = 5.0\ninit_velocity_sigma_mps = 0.1\n\
+               init_tilt_sigma_deg = 0.1\ninit_heading_sigma_deg = 1.0\n\n\
+               [evaluation]\noutage_mode = \"kf\"\n";
+    let methods = "[[method]]\nlabel = \"NSY\"\nkind = \"raw\"\n\n[[method]]\nlabel = \"F\"\n\
+                   kind = \"fos\"\nsegmentation = { segment_s = 5.0 }\n\
+                   params = { band_hz = [0.0, 0.6] }\n";
+    for kf in [false, true] {
+        let dir = tempfile::tempdir().unwrap();
+        let s = common::small_scenario(dir.path(), 4, 4, methods);
+        if kf {
+            let text = std::fs::read_to_string(&s).unwrap();
+            std::fs::write(&s, text.replacen("[evaluation]\n", gps, 1)).unwrap();
+        }
+        let kept = Prepared::new(Scenario::load(&s).unwrap()).unwrap();
+        assert_eq!(kept.ref_terms.len(), kept.reference.states.len());
+        let mut computed = Prepared::new(Scenario::load(&s).unwrap()).unwrap();
+        computed.ref_terms.clear();
+        let seed = kept.scenario.seed;
+        for run in [1, 3] {
+            let (a, b) = (
+                kept.run(seed, run).unwrap(),
+                computed.run(seed, run).unwrap(),
+            );
+            assert_eq!(a.methods.len(), 2);
+            for (x, y) in a.methods.iter().zip(&b.methods) {
+                // Debug prints every float in its shortest round-trip form: equal text, equal bits.
+                let bits = |r: &insbench::engine::runner::MethodRun| {
+                    format!("{:?} {:?} {:?} {:?}", r.whole, r.outages, r.kf, r.series)
+                };
+                assert_eq!(bits(x), bits(y), "kf {kf}, run {run}");
+                assert_eq!(x.kf.is_some(), kf);
+            }
+        }
+    }
+}

@@ -33,18 +33,58 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
 }
 
+/// Longest reference whose [`RefEpoch`] terms are kept (6 MB): enough for the
+/// paper's runs, while long road runs keep their memory flat.
+pub const REF_TERMS_MAX_EPOCHS: usize = 1 << 17;
+
+/// The reference side of [`epoch_error`] at one epoch: the same for every method
+/// and run measured against one reference, so it is computed once per epoch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RefEpoch {
+    rm_h: f64,
+    rn_h: f64,
+    cos_lat: f64,
+    euler: (f64, f64, f64),
+}
+
+impl RefEpoch {
+    /// The terms of one reference state.
+    pub fn of(earth: &Earth, reference: &NavState) -> RefEpoch {
+        let (rm, rn) = earth.radii(reference.lat_rad);
+        let h = reference.h_m;
+        RefEpoch {
+            rm_h: rm + h,
+            rn_h: rn + h,
+            cos_lat: reference.lat_rad.cos(),
+            euler: reference.euler(),
+        }
+    }
+
+    /// The terms of every epoch of a reference, or none for a reference longer
+    /// than [`REF_TERMS_MAX_EPOCHS`] (whose epochs compute their own).
+    pub fn all(earth: &Earth, states: &[NavState]) -> Vec<RefEpoch> {
+        if states.len() > REF_TERMS_MAX_EPOCHS {
+            return Vec::new();
+        }
+        states.iter().map(|r| RefEpoch::of(earth, r)).collect()
+    }
+}
+
 /// Compare an estimated state with the reference state.
 ///
 /// e_H = √[(Δφ(R_M+h))² + (Δλ(R_N+h)cos φ)²] at the reference position (docs/design.md §9).
 pub fn epoch_error(earth: &Earth, reference: &NavState, est: &NavState) -> EpochError {
-    let (rm, rn) = earth.radii(reference.lat_rad);
-    let h = reference.h_m;
-    let dn = (est.lat_rad - reference.lat_rad) * (rm + h);
-    let de = (est.lon_rad - reference.lon_rad) * (rn + h) * reference.lat_rad.cos();
+    epoch_error_at(&RefEpoch::of(earth, reference), reference, est)
+}
+
+/// [`epoch_error`] with the reference's terms already computed.
+pub fn epoch_error_at(r: &RefEpoch, reference: &NavState, est: &NavState) -> EpochError {
+    let dn = (est.lat_rad - reference.lat_rad) * r.rm_h;
+    let de = (est.lon_rad - reference.lon_rad) * r.rn_h * r.cos_lat;
     let dc = reference.c_bl.transpose() * est.c_bl;
     // Rotation angle from the trace, clamped against rounding just outside [−1, 1].
     let cos_angle = ((dc.trace() - 1.0) / 2.0).clamp(-1.0, 1.0);
-    let (r0, p0, a0) = reference.euler();
+    let (r0, p0, a0) = r.euler;
     let (r1, p1, a1) = est.euler();
     EpochError {
         horiz_m: dn.hypot(de),

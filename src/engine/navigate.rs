@@ -4,7 +4,7 @@
 //! series leave in pieces as they are made (docs/store.md).
 
 use crate::earth::Earth;
-use crate::engine::metrics::{EpochError, NavAccumulator, NavMetrics, epoch_error};
+use crate::engine::metrics::{EpochError, NavAccumulator, NavMetrics, RefEpoch, epoch_error_at};
 use crate::error::Result;
 use crate::imu::ImuSeries;
 use crate::kf;
@@ -157,12 +157,26 @@ pub struct NavCtx<'a> {
     pub earth: &'a Earth,
     /// Reference states, one per epoch.
     pub reference: &'a [NavState],
+    /// The reference's side of the epoch errors, one per epoch, or empty when the
+    /// reference is too long to keep them (each epoch then computes its own).
+    pub ref_terms: &'a [RefEpoch],
     /// Outage windows as epoch ranges (k0, k1), k1 inclusive.
     pub outages: &'a [(usize, usize)],
     /// Keep the per-epoch series (a kept run).
     pub keep: bool,
     /// Sampling interval, s.
     pub dt: f64,
+}
+
+impl NavCtx<'_> {
+    /// The errors of `est` against reference epoch `k`.
+    fn error(&self, k: usize, est: &NavState) -> EpochError {
+        let r = &self.reference[k];
+        match self.ref_terms.get(k) {
+            Some(t) => epoch_error_at(t, r, est),
+            None => epoch_error_at(&RefEpoch::of(self.earth, r), r, est),
+        }
+    }
 }
 
 /// One method's navigation results in one run.
@@ -201,7 +215,7 @@ impl<'a> FreeInertial<'a> {
     pub fn new(c: NavCtx<'a>, solved: Option<&'a [NavState]>) -> Self {
         let s = solved.map_or(c.reference[0], |st| st[0]);
         let mut whole = Trace::new(c.keep, c.keep);
-        whole.push(epoch_error(c.earth, &c.reference[0], &s), &s);
+        whole.push(c.error(0, &s), &s);
         let windows = c
             .outages
             .iter()
@@ -231,17 +245,16 @@ impl<'a> FreeInertial<'a> {
         let (earth, dt) = (self.c.earth, self.c.dt);
         for (j, (g, a)) in samples(block).enumerate() {
             let i = k0 + j;
-            let r1 = &self.c.reference[i + 1];
             self.s = match self.solved {
                 Some(st) => st[i + 1],
                 None => nav::step(earth, &self.s, g, a, dt),
             };
-            self.whole.push(epoch_error(earth, r1, &self.s), &self.s);
+            self.whole.push(self.c.error(i + 1, &self.s), &self.s);
             for w in &mut self.windows {
                 // A window's trace is there from its first epoch to its last.
                 if let Some(t) = w.trace.as_mut() {
                     w.s = nav::step(earth, &w.s, g, a, dt);
-                    t.push(epoch_error(earth, r1, &w.s), &w.s);
+                    t.push(self.c.error(i + 1, &w.s), &w.s);
                 }
             }
             self.k = i + 1;
@@ -255,7 +268,7 @@ impl<'a> FreeInertial<'a> {
             if w.span.0 == k {
                 w.s = self.c.reference[k];
                 let mut t = Trace::new(self.c.keep, false);
-                t.push(epoch_error(self.c.earth, &self.c.reference[k], &w.s), &w.s);
+                t.push(self.c.error(k, &w.s), &w.s);
                 w.trace = Some(t);
             }
             if w.span.1 == k
@@ -302,7 +315,7 @@ struct FilterTrace<'a> {
 impl FilterTrace<'_> {
     /// One epoch of the filter's solution.
     fn take(&mut self, e: &kf::AidedEpoch) {
-        let err = epoch_error(self.c.earth, &self.c.reference[e.k], e.state);
+        let err = self.c.error(e.k, e.state);
         for (i, &(k0, k1)) in self.c.outages.iter().enumerate() {
             if (k0..=k1).contains(&e.k) {
                 self.windows[i].push(&err);

@@ -10,7 +10,7 @@
 use super::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut, Series, SeriesPart};
 use super::runner::{KfStats, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS};
 use crate::denoise::{Compensate, NavFrame, Pieces, SegmentReport, compensate};
-use crate::engine::metrics::RmseAcc;
+use crate::engine::metrics::{RefEpoch, RmseAcc};
 use crate::error::Result;
 use crate::imu::ImuSeries;
 use crate::kf;
@@ -22,6 +22,8 @@ use crate::sensors::Noise;
 struct RunCtx<'a> {
     p: &'a Prepared,
     reference: &'a Reference,
+    /// The reference's side of the epoch errors (the scenario's, or this run's own).
+    ref_terms: std::borrow::Cow<'a, [RefEpoch]>,
     inputs: Option<kf::AidedRun<'a>>,
     keep: bool,
 }
@@ -34,6 +36,7 @@ impl<'a> RunCtx<'a> {
         let c = NavCtx {
             earth: &self.p.earth,
             reference: &self.reference.states,
+            ref_terms: &self.ref_terms,
             outages: &self.p.outages,
             keep: self.keep,
             dt: imu.dt(),
@@ -301,12 +304,17 @@ pub(super) fn run(
     run: u64,
     mut sink: Option<&mut SeriesSink>,
 ) -> Result<RunOutput> {
-    let reference = p.reference_for(run)?;
-    let reference = reference.as_ref();
+    let own = p.reference_for(run)?;
+    let ref_terms = match &own {
+        std::borrow::Cow::Borrowed(_) => std::borrow::Cow::Borrowed(&p.ref_terms[..]),
+        std::borrow::Cow::Owned(r) => std::borrow::Cow::Owned(RefEpoch::all(&p.earth, &r.states)),
+    };
+    let reference = own.as_ref();
     let gps = p.fixes(reference, seed, run);
     let c = RunCtx {
         p,
         reference,
+        ref_terms,
         inputs: gps.as_ref().map(|(cfg, fixes)| kf::AidedRun {
             earth: &p.earth,
             cfg,

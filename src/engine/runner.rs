@@ -9,7 +9,7 @@ use crate::axis::Axis;
 use crate::denoise::{AxisMethods, SegmentReport};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
-use crate::engine::metrics::{EpochError, NavMetrics, improvement_pct};
+use crate::engine::metrics::{EpochError, NavMetrics, RefEpoch, improvement_pct};
 pub use crate::engine::navigate::{Series, SeriesPart};
 use crate::engine::registry::RUN_METRICS;
 use crate::error::{Error, Result};
@@ -25,6 +25,8 @@ pub struct Prepared {
     pub scenario: Scenario,
     /// Reference trajectory and error-free IMU.
     pub reference: Reference,
+    /// The reference's side of the epoch errors, one per epoch (docs/store.md).
+    pub ref_terms: Vec<RefEpoch>,
     /// Resolved sensor error model.
     pub model: ErrorModel,
     /// Methods, built for all axes.
@@ -79,8 +81,10 @@ impl Prepared {
                 (k0.min(n), k1.min(n))
             })
             .collect();
+        let earth = scenario.earth();
         Ok(Prepared {
-            earth: scenario.earth(),
+            ref_terms: RefEpoch::all(&earth, &reference.states),
+            earth,
             scenario,
             reference,
             model,
