@@ -307,7 +307,7 @@ pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Ta
         match (which, &c.m.series) {
             (0, _) => runs_row(&mut t, &c),
             (1, _) => outage_rows(&mut t, &c),
-            (FOS_TERMS, _) => fos_term_rows(&mut t, &c),
+            (FOS_TERMS, _) => fos_term_rows(&mut t, &c, &c.m.fos_terms),
             (ERRORS, Some(s)) => error_rows(&mut t, (0, &s.errors, &s.positions), &c.series()),
             (OUTAGE_ERRORS, Some(s)) => outage_error_rows(&mut t, &s.outage_errors, &c.series()),
             (SIGNALS, Some(s)) => {
@@ -320,10 +320,9 @@ pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Ta
     t.finish()
 }
 
-/// [`table`] handed to `emit` in pieces: the FOS terms one method run at a time, the
-/// per-epoch series in at most [`WRITE_SLICE_ROWS`] rows of one method run, so neither a
-/// chunk's terms (tens of thousands of rows per run on a long road run) nor a long series
-/// run is ever held as one table.
+/// [`table`] handed to `emit` in pieces of at most [`WRITE_SLICE_ROWS`] rows of one
+/// method run (FOS terms and per-epoch series), so neither a run's terms (a quarter of
+/// a million rows on a 4 h road run) nor a long series run is ever held as one table.
 pub fn table_slices(
     p: &Prepared,
     seed: u64,
@@ -332,10 +331,12 @@ pub fn table_slices(
     mut emit: impl FnMut(Table) -> Result<()>,
 ) -> Result<()> {
     if which == FOS_TERMS {
-        for c in method_runs(p, seed, outputs).filter(|c| !c.m.fos_terms.is_empty()) {
-            let mut t = TableBuilder::default();
-            fos_term_rows(&mut t, &c);
-            emit(t.finish())?;
+        for c in method_runs(p, seed, outputs) {
+            for rows in c.m.fos_terms.chunks(WRITE_SLICE_ROWS) {
+                let mut t = TableBuilder::default();
+                fos_term_rows(&mut t, &c, rows);
+                emit(t.finish())?;
+            }
         }
         return Ok(());
     }
@@ -530,13 +531,11 @@ fn outage_rows(outages: &mut TableBuilder, c: &RowCtx) {
     }
 }
 
-/// The method's rows of `fos_terms.parquet`.
-fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx) {
-    let RowCtx {
-        p, run, mi, m, dt, ..
-    } = *c;
+/// Rows of `fos_terms.parquet` for `rows`, some of the FOS terms of one method run.
+fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx, rows: &[FosRow]) {
+    let RowCtx { p, run, mi, dt, .. } = *c;
     let (name, label) = (&p.scenario.name, &p.methods[mi].label);
-    for row in &m.fos_terms {
+    for row in rows {
         let t = &mut *fos;
         t.str("scenario", name);
         t.int("run", run as i64);
