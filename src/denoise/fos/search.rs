@@ -408,8 +408,9 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// The cached raw cross products of function (f, f_sin), computed on first use.
-    fn cross_of(&mut self, f: usize, f_sin: bool) -> &[f64] {
+    /// Make sure the raw cross products of function (f, f_sin) are cached
+    /// ([`Search::cross_at`] then reads them).
+    fn cross_of(&mut self, f: usize, f_sin: bool) {
         let key = 2 * f + usize::from(f_sin);
         let k = self.cands.len();
         let sh = &self.shared;
@@ -426,7 +427,7 @@ impl<'a> Search<'a> {
                 // Another thread may have filled it meanwhile, with the same values.
                 let _ = slot.set(x.into_boxed_slice());
             }
-            return slot.get().map_or(&[], |b| &b[..]);
+            return;
         }
         if self.cross[key].is_none() {
             let mut x = vec![0.0; 2 * k];
@@ -434,7 +435,17 @@ impl<'a> Search<'a> {
             self.cross_into(f, f_sin, xc, xs);
             self.cross[key] = Some(x.into_boxed_slice());
         }
-        self.cross[key].as_deref().unwrap_or(&[])
+    }
+
+    /// The raw cross products [`Search::cross_of`] cached for (f, f_sin).
+    fn cross_at(&self, f: usize, f_sin: bool) -> &[f64] {
+        let key = 2 * f + usize::from(f_sin);
+        let shared = self.shared.slots.get(key).and_then(OnceLock::get);
+        match (shared, self.cross.get(key)) {
+            (Some(b), _) => b,
+            (None, Some(Some(b))) => b,
+            _ => panic!("FOS search: cross products of function {key} not cached"),
+        }
     }
 
     /// A zeroed-or-reused buffer of length `k` (its contents are overwritten).
@@ -464,21 +475,47 @@ impl<'a> Search<'a> {
             .collect();
         let mut colc = self.take_buf(k);
         let mut cols = self.take_buf(k);
-        let x = self.cross_of(f, f_sin);
-        colc.copy_from_slice(&x[..k]);
-        cols.copy_from_slice(&x[k..2 * k]);
+        self.cross_of(f, f_sin);
+        let x = self.cross_at(f, f_sin);
+        let (xc, xs) = (&x[..k], &x[k..2 * k]);
         // D(m, r) = mean(p_m p_r) − Σ_{i<r} α_{ri} D(m, i)   (eq. 10); per element
         // the members are subtracted in order, as the rounding of main expects.
-        // Four members per pass over the columns, in order per element.
-        let quads = alpha.len() / 4;
+        // The first pass reads the raw products (no copy first); then four
+        // members per pass over the columns, in order per element.
+        let m = &self.members;
+        let first = match alpha.len() {
+            0 => {
+                colc.copy_from_slice(xc);
+                cols.copy_from_slice(xs);
+                0
+            }
+            1..4 => {
+                sub_scaled_from(
+                    (&mut colc, &mut cols),
+                    (xc, xs),
+                    alpha[0],
+                    (&m[0].colc, &m[0].cols),
+                );
+                1
+            }
+            _ => {
+                let a = [alpha[0], alpha[1], alpha[2], alpha[3]];
+                let yc = std::array::from_fn(|j| &m[j].colc[..]);
+                let ys = std::array::from_fn(|j| &m[j].cols[..]);
+                sub_scaled4_from((&mut colc, &mut cols), (xc, xs), a, yc, ys);
+                4
+            }
+        };
+        let quads = (alpha.len() - first) / 4;
         for q in 0..quads {
-            let (a, mems) = (&alpha[4 * q..4 * q + 4], &self.members[4 * q..4 * q + 4]);
+            let q = first + 4 * q;
+            let (a, mems) = (&alpha[q..q + 4], &self.members[q..q + 4]);
             let a = [a[0], a[1], a[2], a[3]];
             let yc = std::array::from_fn(|j| &mems[j].colc[..]);
             let ys = std::array::from_fn(|j| &mems[j].cols[..]);
             sub_scaled4(&mut colc, &mut cols, a, yc, ys);
         }
-        for (a, mem) in alpha.iter().zip(&self.members).skip(4 * quads) {
+        for (a, mem) in alpha.iter().zip(&self.members).skip(first + 4 * quads) {
             sub_scaled(&mut colc, &mut cols, *a, &mem.colc, &mem.cols);
         }
         update_resid(&mut self.resid, &colc, &cols, d, c);
@@ -858,6 +895,49 @@ simd_fn! {
         for m in 0..k {
             xc[m] -= a * yc[m];
             xs[m] -= a * ys[m];
+        }
+    }
+}
+
+simd_fn! {
+    /// `dst = src − a·y` for a cos and a sin column: [`sub_scaled`] on a copy of `src`.
+    fn sub_scaled_from(
+        dst: (&mut [f64], &mut [f64]),
+        src: (&[f64], &[f64]),
+        a: f64,
+        y: (&[f64], &[f64]),
+    ) {
+        let ((dc, ds), (sc, ss), (yc, ys)) = (dst, src, y);
+        let k = dc.len();
+        let (ds, sc, ss, yc, ys) = (&mut ds[..k], &sc[..k], &ss[..k], &yc[..k], &ys[..k]);
+        for m in 0..k {
+            dc[m] = sc[m] - a * yc[m];
+            ds[m] = ss[m] - a * ys[m];
+        }
+    }
+}
+
+simd_fn! {
+    /// [`sub_scaled4`] on a copy of `src`, written to `dst`.
+    fn sub_scaled4_from(
+        dst: (&mut [f64], &mut [f64]),
+        src: (&[f64], &[f64]),
+        a: [f64; 4],
+        yc: [&[f64]; 4],
+        ys: [&[f64]; 4],
+    ) {
+        let ((dc, ds), (sc, ss)) = (dst, src);
+        let k = dc.len();
+        let (ds, sc, ss) = (&mut ds[..k], &sc[..k], &ss[..k]);
+        let (yc, ys) = (yc.map(|v| &v[..k]), ys.map(|v| &v[..k]));
+        for m in 0..k {
+            let (mut c, mut s) = (sc[m], ss[m]);
+            for j in 0..4 {
+                c -= a[j] * yc[j][m];
+                s -= a[j] * ys[j][m];
+            }
+            dc[m] = c;
+            ds[m] = s;
         }
     }
 }
