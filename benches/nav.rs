@@ -7,7 +7,7 @@ use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
-use insbench::engine::metrics::{NavAccumulator, epoch_error};
+use insbench::engine::metrics::{NavAccumulator, RefEpoch, epoch_error, epoch_error_at};
 use insbench::motion;
 use insbench::nav;
 use insbench::scenario::Scenario;
@@ -47,6 +47,21 @@ fn bench_nav(c: &mut Criterion) {
                 black_box(&r.states[0]),
                 black_box(&r.imu),
                 |k, st| acc.push(&epoch_error(&earth, &r.states[k], st)),
+            );
+            black_box(acc.finish())
+        })
+    });
+    // As the engine runs a scenario of at most 2^17 epochs: the reference's side of
+    // the errors computed once (outside the timed loop), only the estimate's per epoch.
+    let terms = RefEpoch::all(&earth, &r.states);
+    g.bench_function("forward_step_with_error_metrics_kept_reference_terms", |b| {
+        b.iter(|| {
+            let mut acc = NavAccumulator::default();
+            nav::mechanize_each(
+                &earth,
+                black_box(&r.states[0]),
+                black_box(&r.imu),
+                |k, st| acc.push(&epoch_error_at(&terms[k], &r.states[k], st)),
             );
             black_box(acc.finish())
         })
