@@ -7,7 +7,10 @@ use std::path::Path;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
-use insbench::engine::metrics::{NavAccumulator, RefEpoch, epoch_error, epoch_error_at};
+use insbench::earth::Earth;
+use insbench::engine::metrics::{
+    EpochError, NavAccumulator, NavMetrics, RefEpoch, epoch_error, epoch_error_at,
+};
 use insbench::motion;
 use insbench::nav;
 use insbench::scenario::Scenario;
@@ -40,32 +43,21 @@ fn bench_nav(c: &mut Criterion) {
     // The engine's metric pass: each epoch compared with the reference and taken into
     // the run's metrics as it is made (no stored series).
     g.bench_function("forward_step_with_error_metrics", |b| {
-        b.iter(|| {
-            let mut acc = NavAccumulator::default();
-            nav::mechanize_each(
-                &earth,
-                black_box(&r.states[0]),
-                black_box(&r.imu),
-                |k, st| acc.push(&epoch_error(&earth, &r.states[k], st)),
-            );
-            black_box(acc.finish())
-        })
+        b.iter(|| metric_pass(&earth, &r, |k, st| epoch_error(&earth, &r.states[k], st)))
     });
     // As the engine runs a scenario of at most 2^17 epochs: the reference's side of
     // the errors computed once (outside the timed loop), only the estimate's per epoch.
     let terms = RefEpoch::all(&earth, &r.states);
-    g.bench_function("forward_step_with_error_metrics_kept_reference_terms", |b| {
-        b.iter(|| {
-            let mut acc = NavAccumulator::default();
-            nav::mechanize_each(
-                &earth,
-                black_box(&r.states[0]),
-                black_box(&r.imu),
-                |k, st| acc.push(&epoch_error_at(&terms[k], &r.states[k], st)),
-            );
-            black_box(acc.finish())
-        })
-    });
+    g.bench_function(
+        "forward_step_with_error_metrics_kept_reference_terms",
+        |b| {
+            b.iter(|| {
+                metric_pass(&earth, &r, |k, st| {
+                    epoch_error_at(&terms[k], &r.states[k], st)
+                })
+            })
+        },
+    );
     let dt = r.imu.dt();
     g.bench_function("inverse_step", |b| {
         b.iter(|| {
@@ -81,6 +73,23 @@ fn bench_nav(c: &mut Criterion) {
         b.iter(|| black_box(black_box(&s).reference().unwrap().imu.len()))
     });
     g.finish();
+}
+
+/// Mechanize the reference's IMU and take every epoch's errors (`err`) into the
+/// run's metrics as they are made, as the engine does (no stored series).
+fn metric_pass(
+    earth: &Earth,
+    r: &motion::Reference,
+    err: impl Fn(usize, &nav::NavState) -> EpochError,
+) -> NavMetrics {
+    let mut acc = NavAccumulator::default();
+    nav::mechanize_each(
+        earth,
+        black_box(&r.states[0]),
+        black_box(&r.imu),
+        |k, st| acc.push(&err(k, st)),
+    );
+    black_box(acc.finish())
 }
 
 criterion_group! {

@@ -477,47 +477,12 @@ impl<'a> Search<'a> {
         let mut cols = self.take_buf(k);
         self.cross_of(f, f_sin);
         let x = self.cross_at(f, f_sin);
-        let (xc, xs) = (&x[..k], &x[k..2 * k]);
-        // D(m, r) = mean(p_m p_r) − Σ_{i<r} α_{ri} D(m, i)   (eq. 10); per element
-        // the members are subtracted in order, as the rounding of main expects.
-        // The first pass reads the raw products (no copy first); then four
-        // members per pass over the columns, in order per element.
-        let m = &self.members;
-        let first = match alpha.len() {
-            0 => {
-                colc.copy_from_slice(xc);
-                cols.copy_from_slice(xs);
-                0
-            }
-            1..4 => {
-                sub_scaled_from(
-                    (&mut colc, &mut cols),
-                    (xc, xs),
-                    alpha[0],
-                    (&m[0].colc, &m[0].cols),
-                );
-                1
-            }
-            _ => {
-                let a = [alpha[0], alpha[1], alpha[2], alpha[3]];
-                let yc = std::array::from_fn(|j| &m[j].colc[..]);
-                let ys = std::array::from_fn(|j| &m[j].cols[..]);
-                sub_scaled4_from((&mut colc, &mut cols), (xc, xs), a, yc, ys);
-                4
-            }
-        };
-        let quads = (alpha.len() - first) / 4;
-        for q in 0..quads {
-            let q = first + 4 * q;
-            let (a, mems) = (&alpha[q..q + 4], &self.members[q..q + 4]);
-            let a = [a[0], a[1], a[2], a[3]];
-            let yc = std::array::from_fn(|j| &mems[j].colc[..]);
-            let ys = std::array::from_fn(|j| &mems[j].cols[..]);
-            sub_scaled4(&mut colc, &mut cols, a, yc, ys);
-        }
-        for (a, mem) in alpha.iter().zip(&self.members).skip(first + 4 * quads) {
-            sub_scaled(&mut colc, &mut cols, *a, &mem.colc, &mem.cols);
-        }
+        new_columns(
+            (&x[..k], &x[k..2 * k]),
+            &alpha,
+            &self.members,
+            (&mut colc, &mut cols),
+        );
         update_resid(&mut self.resid, &colc, &cols, d, c);
         self.members.push(Member {
             cand: f,
@@ -859,6 +824,48 @@ impl Search<'_> {
                 None
             }
         }
+    }
+}
+
+/// The columns D(m, r) of a new member r for every candidate m (eq. 10):
+/// D(m, r) = mean(p_m p_r) − Σ_{i<r} α_{ri} D(m, i), from the raw products `x`.
+/// Per element the members are subtracted in order, as the rounding of main
+/// expects: the first pass reads `x` (no copy first), then four members per pass.
+fn new_columns(
+    (xc, xs): (&[f64], &[f64]),
+    alpha: &[f64],
+    m: &[Member],
+    (colc, cols): (&mut [f64], &mut [f64]),
+) {
+    let first = match alpha.len() {
+        0 => {
+            colc.copy_from_slice(xc);
+            cols.copy_from_slice(xs);
+            0
+        }
+        1..4 => {
+            sub_scaled_from((colc, cols), (xc, xs), alpha[0], (&m[0].colc, &m[0].cols));
+            1
+        }
+        _ => {
+            let a = [alpha[0], alpha[1], alpha[2], alpha[3]];
+            let yc = std::array::from_fn(|j| &m[j].colc[..]);
+            let ys = std::array::from_fn(|j| &m[j].cols[..]);
+            sub_scaled4_from((colc, cols), (xc, xs), a, yc, ys);
+            4
+        }
+    };
+    let quads = (alpha.len() - first) / 4;
+    for q in 0..quads {
+        let q = first + 4 * q;
+        let (a, mems) = (&alpha[q..q + 4], &m[q..q + 4]);
+        let a = [a[0], a[1], a[2], a[3]];
+        let yc = std::array::from_fn(|j| &mems[j].colc[..]);
+        let ys = std::array::from_fn(|j| &mems[j].cols[..]);
+        sub_scaled4(colc, cols, a, yc, ys);
+    }
+    for (a, mem) in alpha.iter().zip(m).skip(first + 4 * quads) {
+        sub_scaled(colc, cols, *a, &mem.colc, &mem.cols);
     }
 }
 
