@@ -34,7 +34,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 }
 
 /// Longest reference whose [`RefEpoch`] terms are kept (6 MB): enough for the
-/// paper's runs, while long road runs keep their memory flat.
+/// paper's runs, while a long road run does not pay 48 B per epoch for them.
 pub const REF_TERMS_MAX_EPOCHS: usize = 1 << 17;
 
 /// The reference side of [`epoch_error`] at one epoch: the same for every method
