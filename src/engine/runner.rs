@@ -25,7 +25,8 @@ pub struct Prepared {
     pub scenario: Scenario,
     /// Reference trajectory and error-free IMU.
     pub reference: Reference,
-    /// The reference's side of the epoch errors, one per epoch (docs/store.md).
+    /// The reference's side of the epoch errors, one per epoch, or none for a reference
+    /// longer than `REF_TERMS_MAX_EPOCHS` (docs/store.md).
     pub ref_terms: Vec<RefEpoch>,
     /// Resolved sensor error model.
     pub model: ErrorModel,
