@@ -120,8 +120,9 @@ pub(crate) struct Search<'a> {
     t: &'a Tables,
     /// Candidate frequencies; index 0 is the constant (k = 0).
     pub cands: &'a [Cand],
-    p2c: Vec<f64>,
-    p2s: Vec<f64>,
+    /// mean(cos²), mean(sin²) of every candidate: the grid's, never changed.
+    p2c: &'a [f64],
+    p2s: &'a [f64],
     floor: f64,
     resid: Resid,
     /// Residuals saved when the model had `.0` members, restored by [`Search::truncate`]:
@@ -155,12 +156,7 @@ impl Drop for Search<'_> {
         for m in self.members.drain(..) {
             sc.bufs.extend([m.colc, m.cols]);
         }
-        let (p2c, p2s, q) = (
-            std::mem::take(&mut self.p2c),
-            std::mem::take(&mut self.p2s),
-            std::mem::take(&mut self.qbuf),
-        );
-        sc.bufs.extend([p2c, p2s, q]);
+        sc.bufs.push(std::mem::take(&mut self.qbuf));
         let mut cross = std::mem::take(&mut self.cross);
         cross.clear();
         sc.cross = cross;
@@ -240,7 +236,7 @@ impl<'a> Search<'a> {
     /// Start a search: `ycos[i]`, `ysin[i]` are mean(y cos ω_i n), mean(y sin ω_i n).
     pub fn new(
         t: &'a Tables,
-        (cands, prior): (&'a [Cand], &Prior),
+        (cands, prior): (&'a [Cand], &'a Prior),
         (ycos, ysin): (&[f64], &[f64]),
         floor: f64,
         shared: &'a SharedCross,
@@ -265,17 +261,13 @@ impl<'a> Search<'a> {
         );
         let mut qbuf = take();
         qbuf.resize(cands.len(), 0.0);
-        let (p2c, p2s, cc_c) = (
-            scratch.copy_of(&dd_c),
-            scratch.copy_of(&dd_s),
-            scratch.copy_of(ycos),
-        );
+        let cc_c = scratch.copy_of(ycos);
         let mut cross = std::mem::take(&mut scratch.cross);
         cross.resize(2 * cands.len(), None);
         Search {
             t,
-            p2c,
-            p2s,
+            p2c: &prior.dd_c,
+            p2s: &prior.dd_s,
             floor,
             resid: Resid {
                 dd_c,
@@ -642,7 +634,7 @@ impl Search<'_> {
     /// Best selectable candidate not in `taken`; ties go to the lowest index.
     fn best(&mut self, taken: &[bool]) -> Option<(usize, PairEval)> {
         let mut q = std::mem::take(&mut self.qbuf);
-        pair_q_all(&self.resid, &self.p2c, &self.p2s, self.floor, &mut q);
+        pair_q_all(&self.resid, self.p2c, self.p2s, self.floor, &mut q);
         for (qi, (c, &t)) in q.iter_mut().zip(self.cands.iter().zip(taken)) {
             if t || !c.selectable {
                 *qi = f64::NEG_INFINITY;
@@ -1066,7 +1058,7 @@ mod tests {
         taken[0] = true;
         for _ in 0..6 {
             let mut q = vec![0.0; s.cands.len()];
-            pair_q_all(&s.resid, &s.p2c, &s.p2s, s.floor, &mut q);
+            pair_q_all(&s.resid, s.p2c, s.p2s, s.floor, &mut q);
             let mut want: Option<(usize, f64)> = None;
             for (i, &qi) in q.iter().enumerate() {
                 match s.eval(i) {
