@@ -31,8 +31,8 @@ fn with_method(kind: &str, mode: &str, extra: &str) -> Prepared {
 fn frame(p: &Prepared) -> NavFrame<'_> {
     NavFrame {
         earth: &p.earth,
-        initial: &p.reference.states[0],
-        reference: &p.reference.states,
+        initial: &p.reference.held().unwrap().states[0],
+        reference: &p.reference.held().unwrap().states,
     }
 }
 
@@ -49,7 +49,7 @@ fn compensated(p: &Prepared, imu: &ImuSeries, nav: bool) -> Compensated {
 fn subtracting_and_adding_back_is_the_identity_on_an_error_free_imu() {
     for mode in ["nav", "reference"] {
         let p = with_method("raw", mode, "");
-        let imu = &p.reference.imu;
+        let imu = &p.reference.held().unwrap().imu;
         let m = p.methods.iter().find(|m| m.label == "X").unwrap();
         let (out, _) = m.apply(imu, Some(&frame(&p))).unwrap();
         let worst = out
@@ -83,7 +83,7 @@ segmentation = { segment_s = 15.0 }
 "#;
     let p = Prepared::new(Scenario::parse(text, Path::new("static.toml")).unwrap()).unwrap();
     let bias = 10f64.to_radians() / 3600.0;
-    let mut imu = p.reference.imu.clone();
+    let mut imu = p.reference.held().unwrap().imu.clone();
     for a in 0..3 {
         imu.axes[a].iter_mut().for_each(|x| *x += bias);
     }
@@ -119,16 +119,19 @@ fn angle(a: &NavState, b: &NavState) -> f64 {
 #[test]
 fn nav_and_reference_predictions_agree_within_the_ins_attitude_error() {
     let p = with_method("raw", "nav", "");
-    let noisy = sensors::corrupt(&p.model, &p.reference.imu, 2012, 0);
+    let noisy = sensors::corrupt(&p.model, &p.reference.held().unwrap().imu, 2012, 0);
     let nav = compensated(&p, &noisy, true);
     let refc = compensated(&p, &noisy, false);
     let earth = Earth::default();
-    let g = earth.gravity(p.reference.states[0].lat_rad, 90.0);
+    let g = earth.gravity(p.reference.held().unwrap().states[0].lat_rad, 90.0);
     let mut worst_ratio: f64 = 0.0;
     let mut max_att: f64 = 0.0;
     for k in 0..noisy.len() {
         let (s0, s1) = (&nav.states[k], &nav.states[k + 1]);
-        let (r0, r1) = (&p.reference.states[k], &p.reference.states[k + 1]);
+        let (r0, r1) = (
+            &p.reference.held().unwrap().states[k],
+            &p.reference.held().unwrap().states[k + 1],
+        );
         let att = angle(s0, r0).max(angle(s1, r1));
         let dv = (s0.vel_enu - r0.vel_enu)
             .norm()
@@ -194,15 +197,16 @@ fn nav_on_a_non_rotating_earth_compensates_gravity_and_transport_rate_only() {
         t.replace("earth_rotation = true", "earth_rotation = false")
             + "\n[[method]]\nlabel = \"X\"\nkind = \"raw\"\ncompensate = \"nav\"\nsegmentation = { segment_s = 15.0 }\n"
     });
-    let c = compensated(&p, &p.reference.imu, true);
+    let c = compensated(&p, &p.reference.held().unwrap().imu, true);
     // Standing still for the first 4 s: the prediction is gravity on z and nothing on the gyros.
     for k in 0..200 {
         for a in 0..3 {
             assert!(c.prediction.axes[a][k].abs() < 1e-15, "gyro {a} at {k}");
         }
-        let g = p
-            .earth
-            .gravity(p.reference.states[k].lat_rad, p.reference.states[k].h_m);
+        let g = p.earth.gravity(
+            p.reference.held().unwrap().states[k].lat_rad,
+            p.reference.held().unwrap().states[k].h_m,
+        );
         assert!((c.prediction.axes[5][k] - g).abs() < 1e-9);
     }
 }

@@ -508,11 +508,12 @@ fn methods_computed_in_step_give_the_bits_each_gives_alone() {
 }
 
 #[test]
-fn kept_reference_terms_give_the_bits_of_terms_computed_per_epoch() {
-    // A short reference keeps the reference side of every epoch error; a long one
-    // computes it at each epoch instead. Free-inertial and filtered runs alike must
-    // not see the difference.
+fn held_made_and_per_epoch_reference_terms_give_the_same_bits() {
+    // A short reference is held with the reference side of every epoch error; a held
+    // one without them computes it at each epoch; a long one is made again by every
+    // run. Free-inertial and filtered runs alike must not see the difference.
     use insbench::engine::Prepared;
+    use insbench::engine::refwindow::RefSource;
     use insbench::scenario::Scenario;
     let gps = "[gps]\nrate_hz = 1.0\nhorizontal_cep50_m = 6.0\nvertical_p50_m = 11.0\n\
                velocity_sigma_mps = 0.06\n\n[gps.filter]\ninit_horizontal_sigma_m = 3.0\n\
@@ -530,24 +531,57 @@ fn kept_reference_terms_give_the_bits_of_terms_computed_per_epoch() {
             std::fs::write(&s, text.replacen("[evaluation]\n", gps, 1)).unwrap();
         }
         let kept = Prepared::new(Scenario::load(&s).unwrap()).unwrap();
-        assert_eq!(kept.ref_terms.len(), kept.reference.states.len());
+        let Some(held) = kept.reference.held() else {
+            panic!("a short reference is held")
+        };
+        let n_epochs = held.states.len();
         let mut computed = Prepared::new(Scenario::load(&s).unwrap()).unwrap();
-        computed.ref_terms.clear();
+        match &mut computed.reference {
+            RefSource::Held { terms, .. } => {
+                assert_eq!(terms.len(), n_epochs);
+                terms.clear();
+            }
+            RefSource::Made(_) => unreachable!("held above"),
+        }
+        let mut made = Prepared::new(Scenario::load(&s).unwrap()).unwrap();
+        let flight = made.scenario.flight();
+        let generator = insbench::motion::Generator::new(&flight, flight.motion).unwrap();
+        let fix_epochs = match &made.scenario.gps {
+            Some(cfg) if kf => {
+                insbench::kf::fix_epochs(cfg, n_epochs, made.scenario.sample_rate_hz)
+            }
+            _ => Vec::new(),
+        };
+        let source = RefSource::with_bound(generator, false, &fix_epochs, 0).unwrap();
+        assert!(source.held().is_none());
+        made.reference = source;
         let seed = kept.scenario.seed;
         for run in [1, 3] {
-            let (a, b) = (
-                kept.run(seed, run).unwrap(),
-                computed.run(seed, run).unwrap(),
+            let runs = [&kept, &computed, &made].map(|p| p.run(seed, run).unwrap());
+            assert_eq!(runs[0].methods.len(), 2);
+            // Debug prints every float in its shortest round-trip form: equal text, equal bits.
+            let bits = |o: &insbench::engine::RunOutput| {
+                o.methods
+                    .iter()
+                    .map(|r| {
+                        format!(
+                            "{:?} {:?} {:?} {:?} {:?}",
+                            r.whole, r.outages, r.kf, r.rmse, r.series
+                        )
+                    })
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(
+                bits(&runs[0]),
+                bits(&runs[1]),
+                "kf {kf}, run {run}: per-epoch terms"
             );
-            assert_eq!(a.methods.len(), 2);
-            for (x, y) in a.methods.iter().zip(&b.methods) {
-                // Debug prints every float in its shortest round-trip form: equal text, equal bits.
-                let bits = |r: &insbench::engine::runner::MethodRun| {
-                    format!("{:?} {:?} {:?} {:?}", r.whole, r.outages, r.kf, r.series)
-                };
-                assert_eq!(bits(x), bits(y), "kf {kf}, run {run}");
-                assert_eq!(x.kf.is_some(), kf);
-            }
+            assert_eq!(
+                bits(&runs[0]),
+                bits(&runs[2]),
+                "kf {kf}, run {run}: made reference"
+            );
+            assert!(runs[0].methods.iter().all(|m| m.kf.is_some() == kf));
         }
     }
 }

@@ -159,10 +159,11 @@ proptest! {
         cuts.push(r.len());
         cuts.sort_unstable();
         let mut blocks = ImuSeries::zeros(r.fs_hz, 0.0, r.len());
-        let mut noise = Noise::new(&m, &r, 42, run);
+        let mut noise = Noise::new(&m, r.fs_hz, 42, run);
         for w in cuts.windows(2) {
             let [a, b, c, d, e, f] = &mut blocks.axes;
-            noise.fill([a, b, c, d, e, f].map(|v| &mut v[w[0]..w[1]]), None);
+            let truth = std::array::from_fn(|i| &r.axes[i][w[0]..w[1]]);
+            noise.fill(truth, [a, b, c, d, e, f].map(|v| &mut v[w[0]..w[1]]), None);
         }
         prop_assert_eq!(bits(&blocks), bits(&whole));
     }

@@ -53,7 +53,8 @@ impl Pieces {
             let reports = vec![windows.iter().copied().map(report).collect(); 6];
             (Kind::Pointwise, blocks, reports)
         } else {
-            let reports = (0..6).map(|_| Vec::with_capacity(windows.len())).collect();
+            // Not reserved for every segment: a run drains them as they are made.
+            let reports = vec![Vec::new(); 6];
             (Kind::Segments, windows, reports)
         };
         Pieces {
@@ -96,8 +97,18 @@ impl Pieces {
         Ok(out)
     }
 
-    /// The segment reports of every axis, once all pieces are made.
+    /// The segment reports of every axis not yet drained, once all pieces are made.
     pub fn finish(self) -> Vec<Vec<SegmentReport>> {
         self.reports
+    }
+
+    /// Hand the segment reports made since the last call to `f` (axis index, report),
+    /// axis by axis in segment order, and forget them, so a long run does not hold them.
+    pub fn drain_reports(&mut self, mut f: impl FnMut(usize, &SegmentReport)) {
+        for (i, reports) in self.reports.iter_mut().enumerate() {
+            for r in reports.drain(..) {
+                f(i, &r);
+            }
+        }
     }
 }

@@ -33,9 +33,10 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
 }
 
-/// Longest reference whose [`RefEpoch`] terms are kept (6 MB): enough for the
-/// paper's runs, while a long road run does not pay 48 B per epoch for them.
-pub const REF_TERMS_MAX_EPOCHS: usize = 1 << 17;
+/// Longest reference the runs hold whole, with its [`RefEpoch`] terms (6 MB of them):
+/// enough for the paper's runs, while a long road run makes its reference again epoch
+/// by epoch instead of holding 240 B per epoch (`engine::refwindow`, docs/store.md).
+pub const REF_HELD_MAX_EPOCHS: usize = 1 << 17;
 
 /// The reference side of [`epoch_error`] at one epoch: the same for every method
 /// and run measured against one reference, so it is computed once per epoch.
@@ -61,9 +62,10 @@ impl RefEpoch {
     }
 
     /// The terms of every epoch of a reference, or none for a reference longer
-    /// than [`REF_TERMS_MAX_EPOCHS`] (whose epochs compute their own).
+    /// than [`REF_HELD_MAX_EPOCHS`] (held only for a compensated method; its epochs
+    /// compute their own).
     pub fn all(earth: &Earth, states: &[NavState]) -> Vec<RefEpoch> {
-        if states.len() > REF_TERMS_MAX_EPOCHS {
+        if states.len() > REF_HELD_MAX_EPOCHS {
             return Vec::new();
         }
         states.iter().map(|r| RefEpoch::of(earth, r)).collect()

@@ -5,6 +5,7 @@
 pub mod metrics;
 pub mod navigate;
 mod pipeline;
+pub mod refwindow;
 pub mod registry;
 pub mod runner;
 pub mod store;

@@ -4,7 +4,8 @@
 //! series leave in pieces as they are made (docs/store.md).
 
 use crate::earth::Earth;
-use crate::engine::metrics::{EpochError, NavAccumulator, NavMetrics, RefEpoch, epoch_error_at};
+use crate::engine::metrics::{EpochError, NavAccumulator, NavMetrics};
+use crate::engine::refwindow::RefView;
 use crate::error::Result;
 use crate::imu::ImuSeries;
 use crate::kf;
@@ -155,28 +156,12 @@ fn samples<'b>(block: [&'b [f64]; 6]) -> impl Iterator<Item = ([f64; 3], [f64; 3
 pub struct NavCtx<'a> {
     /// Earth model.
     pub earth: &'a Earth,
-    /// Reference states, one per epoch.
-    pub reference: &'a [NavState],
-    /// The reference's side of the epoch errors, one per epoch, or empty when the
-    /// reference is too long to keep them (each epoch then computes its own).
-    pub ref_terms: &'a [RefEpoch],
     /// Outage windows as epoch ranges (k0, k1), k1 inclusive.
     pub outages: &'a [(usize, usize)],
     /// Keep the per-epoch series (a kept run).
     pub keep: bool,
     /// Sampling interval, s.
     pub dt: f64,
-}
-
-impl NavCtx<'_> {
-    /// The errors of `est` against reference epoch `k`.
-    fn error(&self, k: usize, est: &NavState) -> EpochError {
-        let r = &self.reference[k];
-        match self.ref_terms.get(k) {
-            Some(t) => epoch_error_at(t, r, est),
-            None => epoch_error_at(&RefEpoch::of(self.earth, r), r, est),
-        }
-    }
 }
 
 /// One method's navigation results in one run.
@@ -212,10 +197,10 @@ pub struct FreeInertial<'a> {
 
 impl<'a> FreeInertial<'a> {
     /// At epoch 0, from the reference (or from `solved`, one state per epoch).
-    pub fn new(c: NavCtx<'a>, solved: Option<&'a [NavState]>) -> Self {
-        let s = solved.map_or(c.reference[0], |st| st[0]);
+    pub fn new(c: NavCtx<'a>, solved: Option<&'a [NavState]>, r: &RefView) -> Self {
+        let s = solved.map_or(*r.state(0), |st| st[0]);
         let mut whole = Trace::new(c.keep, c.keep);
-        whole.push(c.error(0, &s), &s);
+        whole.push(r.error(c.earth, 0, &s), &s);
         let windows = c
             .outages
             .iter()
@@ -235,12 +220,13 @@ impl<'a> FreeInertial<'a> {
             windows,
             kept_windows: vec![Vec::new(); c.outages.len()],
         };
-        f.at_epoch(0);
+        f.at_epoch(0, r);
         f
     }
 
-    /// Step over samples `k0..` (`block`, the six axes) into the epochs after them.
-    pub fn feed(&mut self, k0: usize, block: [&[f64]; 6]) {
+    /// Step over samples `k0..` (`block`, the six axes) into the epochs after them
+    /// (`r` holds those epochs).
+    pub fn feed(&mut self, k0: usize, block: [&[f64]; 6], r: &RefView) {
         debug_assert_eq!(k0, self.k, "blocks come in order");
         let (earth, dt) = (self.c.earth, self.c.dt);
         for (j, (g, a)) in samples(block).enumerate() {
@@ -249,26 +235,26 @@ impl<'a> FreeInertial<'a> {
                 Some(st) => st[i + 1],
                 None => nav::step(earth, &self.s, g, a, dt),
             };
-            self.whole.push(self.c.error(i + 1, &self.s), &self.s);
+            self.whole.push(r.error(earth, i + 1, &self.s), &self.s);
             for w in &mut self.windows {
                 // A window's trace is there from its first epoch to its last.
                 if let Some(t) = w.trace.as_mut() {
                     w.s = nav::step(earth, &w.s, g, a, dt);
-                    t.push(self.c.error(i + 1, &w.s), &w.s);
+                    t.push(r.error(earth, i + 1, &w.s), &w.s);
                 }
             }
             self.k = i + 1;
-            self.at_epoch(i + 1);
+            self.at_epoch(i + 1, r);
         }
     }
 
     /// Start the windows that begin at epoch `k` and close those that end there.
-    fn at_epoch(&mut self, k: usize) {
+    fn at_epoch(&mut self, k: usize, r: &RefView) {
         for (w, kept) in self.windows.iter_mut().zip(&mut self.kept_windows) {
             if w.span.0 == k {
-                w.s = self.c.reference[k];
+                w.s = *r.state(k);
                 let mut t = Trace::new(self.c.keep, false);
-                t.push(self.c.error(k, &w.s), &w.s);
+                t.push(r.error(self.c.earth, k, &w.s), &w.s);
                 w.trace = Some(t);
             }
             if w.span.1 == k
@@ -313,9 +299,9 @@ struct FilterTrace<'a> {
 }
 
 impl FilterTrace<'_> {
-    /// One epoch of the filter's solution.
-    fn take(&mut self, e: &kf::AidedEpoch) {
-        let err = self.c.error(e.k, e.state);
+    /// One epoch of the filter's solution (`r` holds its epoch).
+    fn take(&mut self, e: &kf::AidedEpoch, r: &RefView) {
+        let err = r.error(self.c.earth, e.k, e.state);
         for (i, &(k0, k1)) in self.c.outages.iter().enumerate() {
             if (k0..=k1).contains(&e.k) {
                 self.windows[i].push(&err);
@@ -340,7 +326,13 @@ pub struct Filtered<'a> {
 
 impl<'a> Filtered<'a> {
     /// At epoch 0, for a series of `n` samples at `fs_hz`.
-    pub fn new(c: NavCtx<'a>, inputs: &'a kf::AidedRun<'a>, n: usize, fs_hz: f64) -> Self {
+    pub fn new(
+        c: NavCtx<'a>,
+        inputs: &'a kf::AidedRun<'a>,
+        n: usize,
+        fs_hz: f64,
+        r: &RefView,
+    ) -> Self {
         let w = c.outages.len();
         let mut f = Filtered {
             aided: kf::Aided::new(inputs, n, fs_hz),
@@ -354,17 +346,18 @@ impl<'a> Filtered<'a> {
             k: 0,
         };
         let t = &mut f.t;
-        f.aided.epoch(0, None, &mut |e| t.take(e));
+        f.aided.epoch(0, None, &mut |e| t.take(e, r));
         f
     }
 
-    /// Step over samples `k0..` (`block`, the six axes) into the epochs after them.
-    pub fn feed(&mut self, k0: usize, block: [&[f64]; 6]) {
+    /// Step over samples `k0..` (`block`, the six axes) into the epochs after them
+    /// (`r` holds those epochs).
+    pub fn feed(&mut self, k0: usize, block: [&[f64]; 6], r: &RefView) {
         debug_assert_eq!(k0, self.k, "blocks come in order");
         let t = &mut self.t;
         for (j, sample) in samples(block).enumerate() {
             self.aided
-                .epoch(k0 + j + 1, Some(sample), &mut |e| t.take(e));
+                .epoch(k0 + j + 1, Some(sample), &mut |e| t.take(e, r));
         }
         self.k = k0 + block[0].len();
     }
@@ -405,11 +398,11 @@ pub enum Nav<'a> {
 }
 
 impl Nav<'_> {
-    /// Step over samples `k0..` of the method's output.
-    pub fn feed(&mut self, k0: usize, block: [&[f64]; 6]) {
+    /// Step over samples `k0..` of the method's output (`r` holds the epochs after them).
+    pub fn feed(&mut self, k0: usize, block: [&[f64]; 6], r: &RefView) {
         match self {
-            Nav::Free(f) => f.feed(k0, block),
-            Nav::Filtered(f) => f.feed(k0, block),
+            Nav::Free(f) => f.feed(k0, block, r),
+            Nav::Filtered(f) => f.feed(k0, block, r),
         }
     }
 

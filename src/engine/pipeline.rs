@@ -8,22 +8,26 @@
 //! results do not depend on the interleaving.
 
 use super::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut, Series, SeriesPart};
-use super::runner::{KfStats, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS};
-use crate::denoise::{Compensate, NavFrame, Pieces, SegmentReport, compensate};
-use crate::engine::metrics::{RefEpoch, RmseAcc};
+use super::runner::{
+    FosTerms, KfStats, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS,
+};
+use crate::denoise::{Compensate, NavFrame, Pieces, compensate};
+use crate::engine::metrics::RmseAcc;
+use crate::engine::refwindow::{RefSource, RefView};
 use crate::error::Result;
 use crate::imu::ImuSeries;
 use crate::kf;
-use crate::motion::Reference;
 use crate::nav::NavState;
 use crate::sensors::Noise;
 
 /// What every method of one run shares.
 struct RunCtx<'a> {
     p: &'a Prepared,
-    reference: &'a Reference,
-    /// The reference's side of the epoch errors (the scenario's, or this run's own).
-    ref_terms: std::borrow::Cow<'a, [RefEpoch]>,
+    /// The reference (the scenario's, or this run's own).
+    source: &'a RefSource,
+    /// Number of samples and their rate, Hz.
+    n: usize,
+    fs_hz: f64,
     inputs: Option<kf::AidedRun<'a>>,
     keep: bool,
 }
@@ -31,39 +35,36 @@ struct RunCtx<'a> {
 impl<'a> RunCtx<'a> {
     /// The navigation stage of a method: the filter with fixes, free-inertial without
     /// (from `solved`, the states a `nav` compensation mechanized, if given).
-    fn nav(&'a self, solved: Option<&'a [NavState]>) -> Nav<'a> {
-        let imu = &self.reference.imu;
+    fn nav(&'a self, solved: Option<&'a [NavState]>, r: &RefView) -> Nav<'a> {
         let c = NavCtx {
             earth: &self.p.earth,
-            reference: &self.reference.states,
-            ref_terms: &self.ref_terms,
             outages: &self.p.outages,
             keep: self.keep,
-            dt: imu.dt(),
+            dt: 1.0 / self.fs_hz,
         };
         match &self.inputs {
-            Some(inputs) => Nav::Filtered(Filtered::new(c, inputs, imu.len(), imu.fs_hz)),
-            None => Nav::Free(FreeInertial::new(c, solved)),
+            Some(inputs) => Nav::Filtered(Filtered::new(c, inputs, self.n, self.fs_hz, r)),
+            None => Nav::Free(FreeInertial::new(c, solved, r)),
         }
     }
 
     /// Take in samples `k0..` of a method's output: signal RMSE, navigation, and for a
-    /// kept run the signals and the errors due so far.
+    /// kept run the signals and the errors due so far (`r` holds those samples).
     fn take(
         &self,
-        k0: usize,
-        block: [&[f64]; 6],
+        (k0, block): (usize, [&[f64]; 6]),
+        r: &RefView,
         nav: &mut Nav,
         rmse: &mut [RmseAcc; 6],
         out: Option<&mut PartOut>,
     ) -> Result<()> {
         let len = block[0].len();
-        for ((r, b), y) in rmse.iter_mut().zip(block).zip(&self.reference.imu.axes) {
-            r.push(b, &y[k0..k0 + len]);
+        for ((acc, b), y) in rmse.iter_mut().zip(block).zip(r.imu(k0, k0 + len)) {
+            acc.push(b, y);
         }
-        nav.feed(k0, block);
+        nav.feed(k0, block, r);
         if let Some(out) = out {
-            let t_s = &self.reference.imu.t_s[k0..k0 + len];
+            let t_s = r.t_s(k0, k0 + len);
             out(SeriesPart::Signals {
                 k0,
                 t_s,
@@ -88,14 +89,16 @@ impl NoiseWindow {
         self.lo + self.axes[0].len()
     }
 
-    /// Make the noise up to sample `hi`.
-    fn extend_to(&mut self, noise: &mut Noise, hi: usize) {
-        let (old, add) = (self.axes[0].len(), hi.saturating_sub(self.hi()));
+    /// Make the noise up to sample `hi` (`r` holds the error-free samples).
+    fn extend_to(&mut self, noise: &mut Noise, hi: usize, r: &RefView) {
+        let (old, from) = (self.axes[0].len(), self.hi());
+        let add = hi.saturating_sub(from);
         for v in &mut self.axes {
             v.resize(old + add, 0.0);
         }
         let [a, b, c, d, e, f] = &mut self.axes;
-        noise.fill([a, b, c, d, e, f].map(|v| &mut v[old..]), None);
+        let truth = r.imu(from, from + add);
+        noise.fill(truth, [a, b, c, d, e, f].map(|v| &mut v[old..]), None);
     }
 
     /// Samples `a..b` of every axis.
@@ -114,7 +117,8 @@ impl NoiseWindow {
         }
     }
 
-    /// The whole noise as a series, lent to `f` (all of it must be made and kept).
+    /// The whole noise as a series, lent to `f` (all of it must be made and kept; `r` is
+    /// the held reference's IMU).
     fn with_series<T>(&mut self, r: &ImuSeries, f: impl FnOnce(&ImuSeries) -> T) -> T {
         debug_assert!(self.lo == 0 && self.hi() == r.len());
         let series = ImuSeries {
@@ -137,6 +141,7 @@ enum State<'a> {
         pieces: Pieces,
         nav: Nav<'a>,
         rmse: [RmseAcc; 6],
+        terms: FosTerms,
     },
     /// Compensated: made over the whole series once all the noise is made.
     Whole,
@@ -153,22 +158,22 @@ struct MethodStream<'a> {
 }
 
 impl<'a> MethodStream<'a> {
-    /// Method `mi` at the start of the run.
-    fn new(c: &'a RunCtx<'a>, mi: usize, sinks: bool) -> Self {
+    /// Method `mi` at the start of the run (`r` holds epoch 0).
+    fn new(c: &'a RunCtx<'a>, mi: usize, sinks: bool, r: &RefView) -> Self {
         let m = &c.p.methods[mi];
-        let imu = &c.reference.imu;
         let state = match m.compensate {
             Compensate::None => State::Pieces {
-                pieces: Pieces::new(m, imu.len(), imu.fs_hz),
-                nav: c.nav(None),
+                pieces: Pieces::new(m, c.n, c.fs_hz),
+                nav: c.nav(None, r),
                 rmse: [RmseAcc::default(); 6],
+                terms: FosTerms::default(),
             },
             _ => State::Whole,
         };
         MethodStream {
             mi,
             state,
-            kept: (c.keep && !sinks).then(|| Series::empty(imu.fs_hz)),
+            kept: (c.keep && !sinks).then(|| Series::empty(c.fs_hz)),
         }
     }
 
@@ -190,11 +195,13 @@ impl<'a> MethodStream<'a> {
         }
     }
 
-    /// Make every piece the noise made so far allows; finish when all are made.
+    /// Make every piece the noise made so far allows; finish when all are made (`r`
+    /// holds the reference as far as the noise).
     fn advance(
         &mut self,
         c: &'a RunCtx<'a>,
         win: &mut NoiseWindow,
+        r: &RefView,
         sink: &mut Option<&mut SeriesSink>,
     ) -> Result<()> {
         let (mi, m) = (self.mi, &c.p.methods[self.mi]);
@@ -209,31 +216,44 @@ impl<'a> MethodStream<'a> {
         };
         let mut out: Option<&mut PartOut> = if c.keep { Some(&mut to_out) } else { None };
         match &mut self.state {
-            State::Pieces { pieces, nav, rmse } => {
+            State::Pieces {
+                pieces,
+                nav,
+                rmse,
+                terms,
+            } => {
                 while let Some((a, b)) = pieces.next_piece().filter(|&(_, b)| b <= win.hi()) {
                     let y = pieces.make(m, win.slice(a, b))?;
+                    pieces.drain_reports(|i, r| terms.push(i, r));
                     let block = std::array::from_fn(|i| y[i].as_slice());
-                    c.take(a, block, nav, rmse, out.as_deref_mut())?;
+                    c.take((a, block), r, nav, rmse, out.as_deref_mut())?;
                 }
                 if pieces.next_piece().is_some() {
                     return Ok(());
                 }
             }
             State::Whole => {
-                if win.hi() < c.reference.imu.len() {
+                if win.hi() < c.n {
                     return Ok(());
                 }
-                let r = win.with_series(&c.reference.imu, |noisy| whole(c, mi, noisy, out))?;
-                self.state = State::Done(r);
+                let held = c.source.held().ok_or_else(|| {
+                    crate::error::Error::Internal(
+                        "a compensated method without the whole reference".into(),
+                    )
+                })?;
+                let run = win.with_series(&held.imu, |noisy| whole(c, mi, noisy, r, out))?;
+                self.state = State::Done(run);
                 return Ok(());
             }
             State::Done(_) => return Ok(()),
         }
-        let State::Pieces { pieces, nav, rmse } = std::mem::replace(&mut self.state, State::Whole)
+        let State::Pieces {
+            nav, rmse, terms, ..
+        } = std::mem::replace(&mut self.state, State::Whole)
         else {
             unreachable!("a method making pieces")
         };
-        let run = finished(nav, rmse, pieces.finish(), out)?;
+        let run = finished(nav, rmse, terms, out)?;
         self.state = State::Done(run);
         Ok(())
     }
@@ -250,36 +270,39 @@ impl<'a> MethodStream<'a> {
     }
 }
 
-/// A compensated method over the whole noise `noisy`: its output, navigation and metrics.
+/// A compensated method over the whole noise `noisy`: its output, navigation and metrics
+/// (`r` views the held reference whole).
 fn whole(
     c: &RunCtx,
     mi: usize,
     noisy: &ImuSeries,
+    r: &RefView,
     mut out: Option<&mut PartOut>,
 ) -> Result<MethodRun> {
     let m = &c.p.methods[mi];
+    let held = c.source.held().expect("checked by the caller");
     let frame = NavFrame {
         earth: &c.p.earth,
-        initial: &c.reference.states[0],
-        reference: &c.reference.states,
+        initial: &held.states[0],
+        reference: &held.states,
     };
     let comp = match m.compensate {
         Compensate::Nav => compensate::with_nav(m, noisy, &frame)?,
         _ => compensate::with_reference(m, noisy, &frame)?,
     };
     let solved = (m.compensate == Compensate::Nav).then_some(comp.advanced.as_slice());
-    let mut nav = c.nav(solved);
+    let mut nav = c.nav(solved, r);
     let mut rmse = [RmseAcc::default(); 6];
     let block = std::array::from_fn(|i| comp.imu.axes[i].as_slice());
-    c.take(0, block, &mut nav, &mut rmse, out.as_deref_mut())?;
-    finished(nav, rmse, comp.reports, out)
+    c.take((0, block), r, &mut nav, &mut rmse, out.as_deref_mut())?;
+    finished(nav, rmse, FosTerms::of(&comp.reports), out)
 }
 
 /// A method's results once its last piece is taken in.
 fn finished(
     nav: Nav,
     rmse: [RmseAcc; 6],
-    reports: Vec<Vec<SegmentReport>>,
+    fos_terms: FosTerms,
     out: Option<&mut PartOut>,
 ) -> Result<MethodRun> {
     let navd = nav.finish(out)?;
@@ -287,7 +310,7 @@ fn finished(
         whole: navd.whole,
         outages: navd.outages,
         rmse: rmse.map(|r| r.finish()),
-        fos_terms: super::runner::term_rows(&reports),
+        fos_terms,
         series: None,
         kf: navd.kf.map(|(s, sigma)| KfStats {
             mean_nis: s.mean_nis,
@@ -304,22 +327,19 @@ pub(super) fn run(
     run: u64,
     mut sink: Option<&mut SeriesSink>,
 ) -> Result<RunOutput> {
-    let own = p.reference_for(run)?;
-    let ref_terms = match &own {
-        std::borrow::Cow::Borrowed(_) => std::borrow::Cow::Borrowed(&p.ref_terms[..]),
-        std::borrow::Cow::Owned(r) => std::borrow::Cow::Owned(RefEpoch::all(&p.earth, &r.states)),
-    };
-    let reference = own.as_ref();
-    let gps = p.fixes(reference, seed, run);
+    let own = p.own_reference(run)?;
+    let source = own.as_ref().unwrap_or(&p.reference);
+    let gps = p.fixes(source, seed, run);
     let c = RunCtx {
         p,
-        reference,
-        ref_terms,
+        source,
+        n: source.n_samples(),
+        fs_hz: p.scenario.sample_rate_hz,
         inputs: gps.as_ref().map(|(cfg, fixes)| kf::AidedRun {
             earth: &p.earth,
             cfg,
             model: &p.model,
-            init_true: &reference.states[0],
+            init_true: source.first(),
             fixes,
             outages: &p.outages,
             seed,
@@ -327,24 +347,27 @@ pub(super) fn run(
         }),
         keep: p.keeps_series(run),
     };
-    let n = reference.imu.len();
-    let mut noise = Noise::new(&p.model, &reference.imu, seed, run);
+    let mut refs = source.window()?;
+    let mut noise = Noise::new(&p.model, c.fs_hz, seed, run);
     let mut win = NoiseWindow::default();
     let sinks = sink.is_some();
     let mut methods: Vec<MethodStream> = (0..p.methods.len())
-        .map(|mi| MethodStream::new(&c, mi, sinks))
+        .map(|mi| MethodStream::new(&c, mi, sinks, &refs.view()))
         .collect();
     loop {
+        let r = refs.view();
         for s in &mut methods {
-            s.advance(&c, &mut win, &mut sink)?;
+            s.advance(&c, &mut win, &r, &mut sink)?;
         }
         if let Some(from) = methods.iter().filter_map(MethodStream::needs_from).min() {
             win.forget_before(from);
+            refs.forget_before(from);
         }
-        let Some(need) = methods.iter().filter_map(|s| s.next_end(n)).min() else {
+        let Some(need) = methods.iter().filter_map(|s| s.next_end(c.n)).min() else {
             break;
         };
-        win.extend_to(&mut noise, need);
+        refs.extend_to(need)?;
+        win.extend_to(&mut noise, need, &refs.view());
     }
     Ok(RunOutput {
         run,

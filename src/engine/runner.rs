@@ -6,16 +6,17 @@ use super::registry::{
     MAX_VERT, MEAN_HORIZ,
 };
 use crate::axis::Axis;
-use crate::denoise::{AxisMethods, SegmentReport};
+use crate::denoise::{AxisMethods, Compensate, SegmentReport};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
-use crate::engine::metrics::{EpochError, NavMetrics, RefEpoch, improvement_pct};
+use crate::engine::metrics::{EpochError, NavMetrics, improvement_pct};
 pub use crate::engine::navigate::{Series, SeriesPart};
+use crate::engine::refwindow::RefSource;
 use crate::engine::registry::RUN_METRICS;
 use crate::error::{Error, Result};
 use crate::io::{Column, Table};
 use crate::kf;
-use crate::motion::{self, Reference};
+use crate::motion;
 use crate::scenario::Scenario;
 use crate::sensors::ErrorModel;
 
@@ -23,11 +24,9 @@ use crate::sensors::ErrorModel;
 pub struct Prepared {
     /// The scenario.
     pub scenario: Scenario,
-    /// Reference trajectory and error-free IMU.
-    pub reference: Reference,
-    /// The reference's side of the epoch errors, one per epoch, or none for a reference
-    /// longer than `REF_TERMS_MAX_EPOCHS` (docs/store.md).
-    pub ref_terms: Vec<RefEpoch>,
+    /// Reference trajectory and error-free IMU: held whole, or made again by every run
+    /// (docs/store.md).
+    pub reference: RefSource,
     /// Resolved sensor error model.
     pub model: ErrorModel,
     /// Methods, built for all axes.
@@ -40,11 +39,26 @@ pub struct Prepared {
     pub outages: Vec<(usize, usize)>,
 }
 
+/// Whether the runs must hold the reference whole: a compensated method de-noises
+/// the whole series at once against it.
+fn holds_reference(methods: &[AxisMethods]) -> bool {
+    methods.iter().any(|m| m.compensate != Compensate::None)
+}
+
+/// The epochs the scenario's GPS fixes are taken at (none without a filter).
+fn fix_epochs(scenario: &Scenario, n_epochs: usize) -> Vec<usize> {
+    match (scenario.evaluation.outage_mode, &scenario.gps) {
+        (OutageMode::Kf, Some(cfg)) => kf::fix_epochs(cfg, n_epochs, scenario.sample_rate_hz),
+        _ => Vec::new(),
+    }
+}
+
 impl Prepared {
     /// Build the reference, the error model and the methods of a scenario.
     pub fn new(scenario: Scenario) -> Result<Prepared> {
         let ctx = scenario.context();
-        let reference = scenario.reference()?;
+        let flight = scenario.flight();
+        let generator = motion::Generator::new(&flight, &motion::motion_for(&flight, 0))?;
         let model = scenario.imu.resolve(&ctx)?;
         let methods = scenario
             .methods
@@ -71,7 +85,9 @@ impl Prepared {
             None => methods.iter().position(|m| m.kind == "raw"),
         };
         let fs = scenario.sample_rate_hz;
-        let n = reference.imu.len();
+        let n = generator.n_samples();
+        let hold = holds_reference(&methods);
+        let reference = RefSource::new(generator, hold, &fix_epochs(&scenario, n + 1))?;
         let outages = scenario
             .evaluation
             .outages
@@ -84,7 +100,6 @@ impl Prepared {
             .collect();
         let earth = scenario.earth();
         Ok(Prepared {
-            ref_terms: RefEpoch::all(&earth, &reference.states),
             earth,
             scenario,
             reference,
@@ -105,38 +120,37 @@ impl Prepared {
         self.scenario.evaluation.series_runs.contains(&run)
     }
 
-    /// The reference of run `run`: its own when the scenario draws a trajectory per run.
-    pub(super) fn reference_for(&self, run: u64) -> Result<std::borrow::Cow<'_, Reference>> {
+    /// Run `run`'s own reference when the scenario draws a trajectory per run (else
+    /// the runs share [`Prepared::reference`]).
+    pub(super) fn own_reference(&self, run: u64) -> Result<Option<RefSource>> {
         match &self.scenario.motion.random {
             Some(r) if r.per_run && run != 0 => {
                 let flight = self.scenario.flight();
                 let motion = motion::motion_for(&flight, run);
-                Ok(std::borrow::Cow::Owned(motion::reference_of(
-                    &flight, &motion,
+                let generator = motion::Generator::new(&flight, &motion)?;
+                let n_epochs = generator.n_samples() + 1;
+                let fixes = fix_epochs(&self.scenario, n_epochs);
+                Ok(Some(RefSource::new(
+                    generator,
+                    holds_reference(&self.methods),
+                    &fixes,
                 )?))
             }
-            _ => Ok(std::borrow::Cow::Borrowed(&self.reference)),
+            _ => Ok(None),
         }
     }
 
     /// One set of fixes per run: every method is aided by the same GPS noise (paired comparison).
     pub(super) fn fixes<'a>(
         &'a self,
-        reference: &Reference,
+        reference: &RefSource,
         seed: u64,
         run: u64,
     ) -> Option<(&'a kf::GpsConfig, Vec<kf::GpsFix>)> {
         match (self.scenario.evaluation.outage_mode, &self.scenario.gps) {
             (OutageMode::Kf, Some(cfg)) => Some((
                 cfg,
-                kf::simulate(
-                    cfg,
-                    &self.earth,
-                    &reference.states,
-                    self.scenario.sample_rate_hz,
-                    seed,
-                    run,
-                ),
+                reference.fixes(cfg, &self.earth, self.scenario.sample_rate_hz, seed, run),
             )),
             _ => None,
         }
@@ -164,30 +178,98 @@ impl Prepared {
 /// [`Prepared::run_streaming`]).
 pub type SeriesSink<'a> = dyn FnMut(usize, SeriesPart<'_>) -> Result<()> + Send + 'a;
 
-/// The fitted terms of every segment of every axis, as table rows (methods that fit none give none).
-pub(super) fn term_rows(reports: &[Vec<SegmentReport>]) -> Vec<FosRow> {
-    let mut rows = Vec::new();
-    for (axis, segments) in Axis::ALL.into_iter().zip(reports) {
-        for (si, seg) in segments.iter().enumerate() {
-            let stop = seg.detail.stop_reason();
-            for (ti, term) in seg.detail.terms().iter().enumerate() {
-                rows.push(FosRow {
-                    axis,
-                    segment: si,
-                    start: seg.start,
-                    len: seg.len,
-                    term: ti,
-                    freq_hz: term.freq_hz,
-                    amplitude: term.amplitude,
-                    phase_rad: term.phase_rad,
-                    mse_reduction: term.mse_reduction,
-                    synthesized: term.synthesized,
-                    stop,
-                });
+/// The FOS terms of one method run, kept compact until they are written: the rows
+/// ([`FosTerms::rows`]) are made a piece at a time, and the segment reports are taken
+/// in as they are made, so a long run holds 40 B per term and not its reports.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FosTerms {
+    axes: [AxisTerms; 6],
+}
+
+/// The terms of one axis's segments, in segment order.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct AxisTerms {
+    /// Segments reported so far (with terms or without).
+    reported: usize,
+    /// (segment, first sample, length, stop reason, one past its last term in `terms`)
+    /// of each segment with terms.
+    segments: Vec<(usize, usize, usize, Option<&'static str>, usize)>,
+    /// (freq_hz, amplitude, phase_rad, mse_reduction, synthesized).
+    terms: Vec<(f64, f64, f64, f64, bool)>,
+}
+
+impl FosTerms {
+    /// The terms of the reports of every segment of every axis.
+    pub fn of(reports: &[Vec<SegmentReport>]) -> FosTerms {
+        let mut t = FosTerms::default();
+        for (i, segments) in reports.iter().enumerate() {
+            for seg in segments {
+                t.push(i, seg);
             }
         }
+        t
     }
-    rows
+
+    /// Take in the report of the next segment of axis `Axis::ALL[axis]`.
+    pub fn push(&mut self, axis: usize, seg: &SegmentReport) {
+        let a = &mut self.axes[axis];
+        let si = a.reported;
+        a.reported += 1;
+        let terms = seg.detail.terms();
+        if terms.is_empty() {
+            return;
+        }
+        a.terms.extend(terms.iter().map(|t| {
+            (
+                t.freq_hz,
+                t.amplitude,
+                t.phase_rad,
+                t.mse_reduction,
+                t.synthesized,
+            )
+        }));
+        let stop = seg.detail.stop_reason();
+        a.segments
+            .push((si, seg.start, seg.len, stop, a.terms.len()));
+    }
+
+    /// Number of terms (rows).
+    pub fn len(&self) -> usize {
+        self.axes.iter().map(|a| a.terms.len()).sum()
+    }
+
+    /// Whether there are no terms (methods that fit none).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The rows, axis by axis, segment by segment, in selection order.
+    pub fn rows(&self) -> impl Iterator<Item = FosRow> + '_ {
+        Axis::ALL.into_iter().zip(&self.axes).flat_map(|(axis, a)| {
+            a.segments
+                .iter()
+                .enumerate()
+                .flat_map(move |(j, &(segment, start, len, stop, end))| {
+                    let begin = if j == 0 { 0 } else { a.segments[j - 1].4 };
+                    a.terms[begin..end]
+                        .iter()
+                        .enumerate()
+                        .map(move |(term, t)| FosRow {
+                            axis,
+                            segment,
+                            start,
+                            len,
+                            term,
+                            freq_hz: t.0,
+                            amplitude: t.1,
+                            phase_rad: t.2,
+                            mse_reduction: t.3,
+                            synthesized: t.4,
+                            stop,
+                        })
+                })
+        })
+    }
 }
 
 /// One FOS term of one segment of one axis.
@@ -237,8 +319,8 @@ pub struct MethodRun {
     pub outages: Vec<NavMetrics>,
     /// Signal RMSE per axis against the reference IMU.
     pub rmse: [f64; 6],
-    /// FOS terms (empty for other methods).
-    pub fos_terms: Vec<FosRow>,
+    /// FOS terms (none for other methods).
+    pub fos_terms: FosTerms,
     /// Per-epoch series, for chosen runs only.
     pub series: Option<Series>,
     /// Filter diagnostics when the outages are evaluated with the filter.
@@ -308,7 +390,7 @@ pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Ta
         match (which, &c.m.series) {
             (0, _) => runs_row(&mut t, &c),
             (1, _) => outage_rows(&mut t, &c),
-            (FOS_TERMS, _) => fos_term_rows(&mut t, &c, &c.m.fos_terms),
+            (FOS_TERMS, _) => fos_term_rows(&mut t, &c, c.m.fos_terms.rows()),
             (ERRORS, Some(s)) => error_rows(&mut t, (0, &s.errors, &s.positions), &c.series()),
             (OUTAGE_ERRORS, Some(s)) => outage_error_rows(&mut t, &s.outage_errors, &c.series()),
             (SIGNALS, Some(s)) => {
@@ -333,9 +415,10 @@ pub fn table_slices(
 ) -> Result<()> {
     if which == FOS_TERMS {
         for c in method_runs(p, seed, outputs) {
-            for rows in c.m.fos_terms.chunks(WRITE_SLICE_ROWS) {
+            let mut rows = c.m.fos_terms.rows().peekable();
+            while rows.peek().is_some() {
                 let mut t = TableBuilder::default();
-                fos_term_rows(&mut t, &c, rows);
+                fos_term_rows(&mut t, &c, rows.by_ref().take(WRITE_SLICE_ROWS));
                 emit(t.finish())?;
             }
         }
@@ -533,7 +616,7 @@ fn outage_rows(outages: &mut TableBuilder, c: &RowCtx) {
 }
 
 /// Rows of `fos_terms.parquet` for `rows`, some of the FOS terms of one method run.
-fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx, rows: &[FosRow]) {
+fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx, rows: impl Iterator<Item = FosRow>) {
     let RowCtx { p, run, mi, dt, .. } = *c;
     let (name, label) = (&p.scenario.name, &p.methods[mi].label);
     for row in rows {

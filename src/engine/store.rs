@@ -462,22 +462,23 @@ fn write_reference(prepared: &Prepared, manifest: &Manifest, out: &Path) -> Resu
     // One row group per write: the writer cuts a whole batch at its row groups and
     // writes each as one piece, so these writes are the pieces it would make (the
     // pages, hence the bytes, as for one batch), and only one row group is held.
-    let r = &prepared.reference;
-    let n = r.states.len();
+    // A made reference is made here once more, a row group at a time.
     let path = out.join("reference.parquet");
     let mut w: Option<TableWriter> = None;
-    for a in (0..n.max(1)).step_by(ROW_GROUP_ROWS) {
-        let batch = crate::io::reference::reference_batch(r, a..(a + ROW_GROUP_ROWS).min(n))?;
-        let w = match w.as_mut() {
-            Some(w) => w,
-            None => w.insert(TableWriter::create(
-                &path,
-                batch.schema(),
-                &manifest.metadata(),
-            )?),
-        };
-        w.write_batch(&batch)?;
-    }
+    prepared
+        .reference
+        .for_each_block(ROW_GROUP_ROWS, |r, rows| {
+            let batch = crate::io::reference::reference_batch(r, rows)?;
+            let w = match w.as_mut() {
+                Some(w) => w,
+                None => w.insert(TableWriter::create(
+                    &path,
+                    batch.schema(),
+                    &manifest.metadata(),
+                )?),
+            };
+            w.write_batch(&batch)
+        })?;
     w.expect("at least one batch").finish()
 }
 

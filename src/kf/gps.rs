@@ -187,12 +187,42 @@ pub fn simulate(
     seed: u64,
     run: u64,
 ) -> Vec<GpsFix> {
-    let n_epochs = states.len();
+    let at: Vec<NavState> = fix_epochs(cfg, states.len(), fs_hz)
+        .into_iter()
+        .map(|k| states[k])
+        .collect();
+    simulate_at(cfg, earth, &at, states.len(), fs_hz, seed, run)
+}
+
+/// The IMU epochs the fixes of a reference of `n_epochs` epochs are taken at, in order.
+pub fn fix_epochs(cfg: &GpsConfig, n_epochs: usize, fs_hz: f64) -> Vec<usize> {
     if n_epochs == 0 {
         return Vec::new();
     }
     let t_end = (n_epochs - 1) as f64 / fs_hz;
     let n_fix = (t_end * cfg.rate_hz + 1e-9).floor() as usize + 1;
+    (0..n_fix)
+        .map(|j| {
+            let t = j as f64 / cfg.rate_hz;
+            ((t * fs_hz).round() as usize).min(n_epochs - 1)
+        })
+        .collect()
+}
+
+/// [`simulate`] given only the reference states at the [`fix_epochs`] (`at`, one per
+/// fix), so a reference that is not held whole can be aided.
+pub fn simulate_at(
+    cfg: &GpsConfig,
+    earth: &Earth,
+    at: &[NavState],
+    n_epochs: usize,
+    fs_hz: f64,
+    seed: u64,
+    run: u64,
+) -> Vec<GpsFix> {
+    let ks = fix_epochs(cfg, n_epochs, fs_hz);
+    debug_assert_eq!(ks.len(), at.len(), "one state per fix");
+    let n_fix = ks.len();
     let sig = cfg.position_sigma_m();
     let pos_err: [Vec<f64>; 3] = std::array::from_fn(|i| {
         let mut e = vec![0.0; n_fix];
@@ -214,10 +244,7 @@ pub fn simulate(
         e
     });
     let mut out = Vec::with_capacity(n_fix);
-    for j in 0..n_fix {
-        let t = j as f64 / cfg.rate_hz;
-        let k = ((t * fs_hz).round() as usize).min(n_epochs - 1);
-        let s = &states[k];
+    for (j, (&k, s)) in ks.iter().zip(at).enumerate() {
         let d = Vector3::new(pos_err[0][j], pos_err[1][j], pos_err[2][j]);
         let (lat, lon, h) = offset_enu(earth, s.lat_rad, s.lon_rad, s.h_m, &d);
         out.push(GpsFix {

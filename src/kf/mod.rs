@@ -22,4 +22,4 @@ pub(crate) mod mech;
 
 pub use aided::{Aided, AidedEpoch, AidedRun, AidedSummary, in_outage, nav_error, run};
 pub use filter::{ErrorStateEkf, FilterConfig, N_STATES, Update};
-pub use gps::{GpsConfig, GpsFix, simulate};
+pub use gps::{GpsConfig, GpsFix, fix_epochs, simulate, simulate_at};

@@ -614,46 +614,120 @@ fn check_pitch(p: f64, t: f64, ctx: &str) -> Result<()> {
 /// Build the reference trajectory and IMU of a scenario flown with `motion`
 /// (validated here like hand-written manoeuvres).
 pub fn reference_of(flight: &Flight<'_>, motion: &MotionConfig) -> Result<Reference> {
-    let ctx = flight.context.clone();
-    let ini = flight.initial;
-    ini.validate(&ctx)?;
-    let fs = flight.sample_rate_hz;
-    motion.validate(&ctx, flight.duration_s, fs)?;
-    let earth = flight.earth;
-    let n = flight.n_samples;
-    let dt = 1.0 / fs;
-    let sig = Channel::ALL.map(|c| ChannelSignal::new(motion, c));
-    let mut speed = Sum::new(ini.speed_mps);
-    let mut az = Sum::new(ini.azimuth_deg.to_radians());
-    let mut pitch = Sum::new(ini.pitch_deg.to_radians());
-    let mut roll = Sum::new(ini.roll_deg.to_radians());
+    let g = Generator::new(flight, motion)?;
+    let mut stream = g.stream();
+    let states = (0..=g.n_samples())
+        .map(|_| stream.next_state())
+        .collect::<Result<Vec<_>>>()?;
+    let fs = g.fs;
+    let t_s: Vec<f64> = (0..=g.n_samples()).map(|k| k as f64 / fs).collect();
+    let imu = nav::inverse(&g.earth, &states, fs);
+    Ok(Reference { t_s, states, imu })
+}
 
-    let t_s: Vec<f64> = (0..=n).map(|k| k as f64 / fs).collect();
-    let mut states: Vec<NavState> = Vec::with_capacity(n + 1);
-    for k in 0..=n {
-        if k > 0 {
-            let (a, b) = (t_s[k - 1], t_s[k]);
-            speed.add(sig[0].integral(a, b));
-            az.add(sig[1].integral(a, b));
-            pitch.add(sig[2].integral(a, b));
-            roll.add(sig[3].integral(a, b));
-        }
-        let v = forward_speed(speed.get(), t_s[k], &ctx)?;
-        let (a, p, r) = (az.get(), pitch.get(), roll.get());
-        check_pitch(p, t_s[k], &ctx)?;
-        let vel = Vector3::new(a.sin() * p.cos(), a.cos() * p.cos(), p.sin()) * v;
-        let (lat, lon, h) = match states.last() {
-            None => (
+/// What makes the reference epoch by epoch: the validated manoeuvres of one flight.
+/// A long reference is made again by every run from it instead of being held
+/// (docs/store.md); both ways give the same bits, as every epoch follows from the one
+/// before by the same operations.
+#[derive(Debug, Clone)]
+pub struct Generator {
+    ctx: String,
+    sig: [ChannelSignal; 4],
+    /// Earth model.
+    pub earth: crate::earth::Earth,
+    /// IMU sample rate, Hz.
+    pub fs: f64,
+    n: usize,
+    start: (f64, f64, f64),
+    angles0: [f64; 4],
+}
+
+impl Generator {
+    /// The generator of `flight` flown with `motion` (validated here).
+    pub fn new(flight: &Flight<'_>, motion: &MotionConfig) -> Result<Generator> {
+        let ctx = flight.context.clone();
+        let ini = flight.initial;
+        ini.validate(&ctx)?;
+        let fs = flight.sample_rate_hz;
+        motion.validate(&ctx, flight.duration_s, fs)?;
+        Ok(Generator {
+            ctx,
+            sig: Channel::ALL.map(|c| ChannelSignal::new(motion, c)),
+            earth: flight.earth,
+            fs,
+            n: flight.n_samples,
+            start: (
                 ini.lat_deg.to_radians(),
                 ini.lon_deg.to_radians(),
                 ini.height_m,
             ),
-            Some(prev) => nav::position_step(&earth, prev, &vel, dt),
-        };
-        states.push(NavState::from_euler(lat, lon, h, vel, r, p, a));
+            angles0: [
+                ini.speed_mps,
+                ini.azimuth_deg.to_radians(),
+                ini.pitch_deg.to_radians(),
+                ini.roll_deg.to_radians(),
+            ],
+        })
     }
-    let imu = nav::inverse(&earth, &states, fs);
-    Ok(Reference { t_s, states, imu })
+
+    /// Number of IMU samples (the states are one more).
+    pub fn n_samples(&self) -> usize {
+        self.n
+    }
+
+    /// The states from epoch 0 on.
+    pub fn stream(&self) -> RefStream<'_> {
+        RefStream {
+            g: self,
+            sums: self.angles0.map(Sum::new),
+            prev: None,
+            k: 0,
+        }
+    }
+}
+
+/// The reference states of a [`Generator`], made one after another from epoch 0.
+#[derive(Debug, Clone)]
+pub struct RefStream<'g> {
+    g: &'g Generator,
+    /// Speed, azimuth, pitch and roll, integrated up to epoch `k - 1`.
+    sums: [Sum; 4],
+    prev: Option<NavState>,
+    k: usize,
+}
+
+impl RefStream<'_> {
+    /// The epoch the next state is of.
+    pub fn epoch(&self) -> usize {
+        self.k
+    }
+
+    /// The state of the next epoch (t_k = k/fs): speed, azimuth, pitch and roll
+    /// integrate the channels; v^l = speed·[sin A cos p, cos A cos p, sin p] (no side
+    /// slip); the position follows by [`nav::position_step`].
+    pub fn next_state(&mut self) -> Result<NavState> {
+        let (g, k) = (self.g, self.k);
+        let t = k as f64 / g.fs;
+        if k > 0 {
+            let a = (k - 1) as f64 / g.fs;
+            for (s, sig) in self.sums.iter_mut().zip(&g.sig) {
+                s.add(sig.integral(a, t));
+            }
+        }
+        let [speed, az, pitch, roll] = &self.sums;
+        let v = forward_speed(speed.get(), t, &g.ctx)?;
+        let (a, p, r) = (az.get(), pitch.get(), roll.get());
+        check_pitch(p, t, &g.ctx)?;
+        let vel = Vector3::new(a.sin() * p.cos(), a.cos() * p.cos(), p.sin()) * v;
+        let (lat, lon, h) = match &self.prev {
+            None => g.start,
+            Some(prev) => nav::position_step(&g.earth, prev, &vel, 1.0 / g.fs),
+        };
+        let s = NavState::from_euler(lat, lon, h, vel, r, p, a);
+        self.prev = Some(s);
+        self.k += 1;
+        Ok(s)
+    }
 }
 
 #[cfg(test)]

@@ -50,8 +50,9 @@ fn corrupt_keeping(
     };
     let mut noisy = zeros();
     let mut bias = keep_bias.then(zeros);
-    let mut noise = Noise::new(model, reference, seed, run);
-    noise.fill(slices(&mut noisy), bias.as_mut().map(slices));
+    let mut noise = Noise::new(model, reference.fs_hz, seed, run);
+    let truth = std::array::from_fn(|i| reference.axes[i].as_slice());
+    noise.fill(truth, slices(&mut noisy), bias.as_mut().map(slices));
     (noisy, bias)
 }
 
@@ -64,10 +65,9 @@ fn slices(imu: &mut ImuSeries) -> [&mut [f64]; 6] {
 /// The errors of run `run` of master seed `seed` generated block by block, each source
 /// carried from one block to the next: blocks of any sizes give the samples
 /// [`corrupt`] gives (each source draws from its own stream, in sample order).
-pub struct Noise<'a> {
-    reference: &'a ImuSeries,
+pub struct Noise {
+    fs_hz: f64,
     axes: [AxisNoise; 6],
-    k: usize,
 }
 
 /// The error sources of one axis and their states between samples.
@@ -127,30 +127,34 @@ impl AxisNoise {
     }
 }
 
-impl<'a> Noise<'a> {
-    /// The errors of `model` on `reference` for run `run`, at sample 0.
-    pub fn new(model: &ErrorModel, reference: &'a ImuSeries, seed: u64, run: u64) -> Self {
-        let fs = reference.fs_hz;
+impl Noise {
+    /// The errors of `model` on an IMU sampled at `fs_hz`, for run `run`, at sample 0.
+    pub fn new(model: &ErrorModel, fs_hz: f64, seed: u64, run: u64) -> Self {
         Noise {
-            reference,
-            axes: Axis::ALL.map(|a| AxisNoise::new(*model.axis(a), fs, seed, run, a)),
-            k: 0,
+            fs_hz,
+            axes: Axis::ALL.map(|a| AxisNoise::new(*model.axis(a), fs_hz, seed, run, a)),
         }
     }
 
-    /// The next samples of every axis, as many as `out[0]` holds (the bias added, into
-    /// `bias` if given): ỹ = (1 + s)·y + m·(cross-axis) + b + w, saturated, quantised.
-    pub fn fill(&mut self, out: [&mut [f64]; 6], mut bias: Option<[&mut [f64]; 6]>) {
+    /// The next samples of every axis, as many as `out[0]` holds, over the error-free
+    /// samples `truth` (as many, in `Axis::ALL` order; the bias added, into `bias` if
+    /// given): ỹ = (1 + s)·y + m·(cross-axis) + b + w, saturated, quantised.
+    pub fn fill(
+        &mut self,
+        truth: [&[f64]; 6],
+        out: [&mut [f64]; 6],
+        mut bias: Option<[&mut [f64]; 6]>,
+    ) {
         let len = out[0].len();
-        let r = self.reference;
-        let dt = r.dt();
+        debug_assert!(truth.iter().all(|t| t.len() == len), "one truth per sample");
+        let dt = 1.0 / self.fs_hz;
         for axis in Axis::ALL {
             let i = axis.index();
             let s = &mut self.axes[i];
             let p = s.p;
             let triad = if axis.is_gyro() { 0 } else { 3 };
             let c = axis.component();
-            let own = &r.axes[i][self.k..self.k + len];
+            let own = truth[i];
             for (j, y) in out[i].iter_mut().enumerate() {
                 let b = s.bias();
                 if let Some(bias) = bias.as_mut() {
@@ -159,7 +163,7 @@ impl<'a> Noise<'a> {
                 let mut v = (1.0 + p.scale_factor) * own[j] + b;
                 for m in 0..3 {
                     if m != c && p.misalignment[m] != 0.0 {
-                        v += p.misalignment[m] * r.axes[triad + m][self.k + j];
+                        v += p.misalignment[m] * truth[triad + m][j];
                     }
                 }
                 if let Some((sigma, rng)) = &mut s.white {
@@ -175,7 +179,6 @@ impl<'a> Noise<'a> {
                 *y = v;
             }
         }
-        self.k += len;
     }
 }
 
