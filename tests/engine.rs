@@ -382,7 +382,7 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
     let p = Prepared::new(scenario).unwrap();
     let outputs: Vec<_> = (0..6).map(|r| p.run(seed, r).unwrap()).collect();
     for which in SERIES_TABLES {
-        let (name, mem) = (TABLES[which], table(&p, seed, &outputs, which));
+        let (name, mem) = (TABLES[which], table(&p, seed, &outputs, which).unwrap());
         assert!(mem.n_rows() > 0, "{name}: the scenario keeps series");
         let file = read(&a, name);
         assert_eq!(file.names, mem.names, "{name}");

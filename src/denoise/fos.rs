@@ -88,6 +88,15 @@ pub enum StopReason {
 }
 
 impl StopReason {
+    /// Every reason, in declaration order.
+    pub const ALL: [StopReason; 5] = [
+        StopReason::MaxTerms,
+        StopReason::MseRatio,
+        StopReason::WhiteNoise,
+        StopReason::Acceptance,
+        StopReason::NoCandidates,
+    ];
+
     /// The snake_case name written in result tables.
     pub fn name(self) -> &'static str {
         match self {

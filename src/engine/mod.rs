@@ -2,6 +2,7 @@
 //! realisation, metrics against the reference, chunked Parquet results with
 //! resume, sharding and merging (docs/design.md §1, §9).
 
+pub mod fos_terms;
 pub mod metrics;
 pub mod navigate;
 mod pipeline;

@@ -166,7 +166,7 @@ impl<'a> MethodStream<'a> {
                 pieces: Pieces::new(m, c.n, c.fs_hz),
                 nav: c.nav(None, r),
                 rmse: [RmseAcc::default(); 6],
-                terms: FosTerms::default(),
+                terms: FosTerms::new(c.p.spill_dir.as_deref()),
             },
             _ => State::Whole,
         };
@@ -224,7 +224,13 @@ impl<'a> MethodStream<'a> {
             } => {
                 while let Some((a, b)) = pieces.next_piece().filter(|&(_, b)| b <= win.hi()) {
                     let y = pieces.make(m, win.slice(a, b))?;
-                    pieces.drain_reports(|i, r| terms.push(i, r));
+                    let mut pushed = Ok(());
+                    pieces.drain_reports(|i, r| {
+                        if pushed.is_ok() {
+                            pushed = terms.push(i, r);
+                        }
+                    });
+                    pushed?;
                     let block = std::array::from_fn(|i| y[i].as_slice());
                     c.take((a, block), r, nav, rmse, out.as_deref_mut())?;
                 }

@@ -6,9 +6,10 @@ use super::registry::{
     MAX_VERT, MEAN_HORIZ,
 };
 use crate::axis::Axis;
-use crate::denoise::{AxisMethods, Compensate, SegmentReport};
+use crate::denoise::{AxisMethods, Compensate};
 use crate::earth::Earth;
 use crate::engine::OutageMode;
+pub use crate::engine::fos_terms::{FosRow, FosTerms};
 use crate::engine::metrics::{EpochError, NavMetrics, improvement_pct};
 pub use crate::engine::navigate::{Series, SeriesPart};
 use crate::engine::refwindow::RefSource;
@@ -37,6 +38,8 @@ pub struct Prepared {
     pub baseline: Option<usize>,
     /// Outage windows as epoch ranges `(k0, k1)`, k1 inclusive.
     pub outages: Vec<(usize, usize)>,
+    /// Where a long run's FOS terms are spilled (`FosTerms`; none: all are held).
+    pub spill_dir: Option<std::path::PathBuf>,
 }
 
 /// Whether the runs must hold the reference whole: a compensated method de-noises
@@ -107,6 +110,7 @@ impl Prepared {
             methods,
             baseline,
             outages,
+            spill_dir: None,
         })
     }
 
@@ -177,127 +181,6 @@ impl Prepared {
 /// Takes the pieces of the series of method `mi` of a kept run as they are made (see
 /// [`Prepared::run_streaming`]).
 pub type SeriesSink<'a> = dyn FnMut(usize, SeriesPart<'_>) -> Result<()> + Send + 'a;
-
-/// The FOS terms of one method run, kept compact until they are written: the rows
-/// ([`FosTerms::rows`]) are made a piece at a time, and the segment reports are taken
-/// in as they are made, so a long run holds 40 B per term and not its reports.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct FosTerms {
-    axes: [AxisTerms; 6],
-}
-
-/// The terms of one axis's segments, in segment order.
-#[derive(Debug, Clone, Default, PartialEq)]
-struct AxisTerms {
-    /// Segments reported so far (with terms or without).
-    reported: usize,
-    /// (segment, first sample, length, stop reason, one past its last term in `terms`)
-    /// of each segment with terms.
-    segments: Vec<(usize, usize, usize, Option<&'static str>, usize)>,
-    /// (freq_hz, amplitude, phase_rad, mse_reduction, synthesized).
-    terms: Vec<(f64, f64, f64, f64, bool)>,
-}
-
-impl FosTerms {
-    /// The terms of the reports of every segment of every axis.
-    pub fn of(reports: &[Vec<SegmentReport>]) -> FosTerms {
-        let mut t = FosTerms::default();
-        for (i, segments) in reports.iter().enumerate() {
-            for seg in segments {
-                t.push(i, seg);
-            }
-        }
-        t
-    }
-
-    /// Take in the report of the next segment of axis `Axis::ALL[axis]`.
-    pub fn push(&mut self, axis: usize, seg: &SegmentReport) {
-        let a = &mut self.axes[axis];
-        let si = a.reported;
-        a.reported += 1;
-        let terms = seg.detail.terms();
-        if terms.is_empty() {
-            return;
-        }
-        a.terms.extend(terms.iter().map(|t| {
-            (
-                t.freq_hz,
-                t.amplitude,
-                t.phase_rad,
-                t.mse_reduction,
-                t.synthesized,
-            )
-        }));
-        let stop = seg.detail.stop_reason();
-        a.segments
-            .push((si, seg.start, seg.len, stop, a.terms.len()));
-    }
-
-    /// Number of terms (rows).
-    pub fn len(&self) -> usize {
-        self.axes.iter().map(|a| a.terms.len()).sum()
-    }
-
-    /// Whether there are no terms (methods that fit none).
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// The rows, axis by axis, segment by segment, in selection order.
-    pub fn rows(&self) -> impl Iterator<Item = FosRow> + '_ {
-        Axis::ALL.into_iter().zip(&self.axes).flat_map(|(axis, a)| {
-            a.segments
-                .iter()
-                .enumerate()
-                .flat_map(move |(j, &(segment, start, len, stop, end))| {
-                    let begin = if j == 0 { 0 } else { a.segments[j - 1].4 };
-                    a.terms[begin..end]
-                        .iter()
-                        .enumerate()
-                        .map(move |(term, t)| FosRow {
-                            axis,
-                            segment,
-                            start,
-                            len,
-                            term,
-                            freq_hz: t.0,
-                            amplitude: t.1,
-                            phase_rad: t.2,
-                            mse_reduction: t.3,
-                            synthesized: t.4,
-                            stop,
-                        })
-                })
-        })
-    }
-}
-
-/// One FOS term of one segment of one axis.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FosRow {
-    /// Axis.
-    pub axis: Axis,
-    /// Segment index.
-    pub segment: usize,
-    /// First sample of the segment.
-    pub start: usize,
-    /// Segment length in samples.
-    pub len: usize,
-    /// Term index in selection order.
-    pub term: usize,
-    /// Frequency, Hz.
-    pub freq_hz: f64,
-    /// Amplitude (signal units).
-    pub amplitude: f64,
-    /// Phase, rad.
-    pub phase_rad: f64,
-    /// MSE reduction of the term.
-    pub mse_reduction: f64,
-    /// Whether the term was synthesised.
-    pub synthesized: bool,
-    /// Why the search of this segment stopped (snake_case), if the method searches.
-    pub stop: Option<&'static str>,
-}
 
 /// Filter diagnostics of one method in one run (`outage_mode = "kf"`).
 #[derive(Debug, Clone, PartialEq)]
@@ -384,13 +267,13 @@ fn method_runs<'a>(
 
 /// Build one result table, `TABLES[which]`, of a batch of runs (rows ordered by run,
 /// then method). One table at a time, so only one is in memory while it is written.
-pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Table {
+pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Result<Table> {
     let mut t = TableBuilder::default();
     for c in method_runs(p, seed, outputs) {
         match (which, &c.m.series) {
             (0, _) => runs_row(&mut t, &c),
             (1, _) => outage_rows(&mut t, &c),
-            (FOS_TERMS, _) => fos_term_rows(&mut t, &c, c.m.fos_terms.rows()),
+            (FOS_TERMS, _) => fos_term_rows(&mut t, &c, &c.m.fos_terms.rows()?),
             (ERRORS, Some(s)) => error_rows(&mut t, (0, &s.errors, &s.positions), &c.series()),
             (OUTAGE_ERRORS, Some(s)) => outage_error_rows(&mut t, &s.outage_errors, &c.series()),
             (SIGNALS, Some(s)) => {
@@ -400,7 +283,7 @@ pub fn table(p: &Prepared, seed: u64, outputs: &[RunOutput], which: usize) -> Ta
             _ => {}
         }
     }
-    t.finish()
+    Ok(t.finish())
 }
 
 /// [`table`] handed to `emit` in pieces of at most [`WRITE_SLICE_ROWS`] rows of one
@@ -415,17 +298,16 @@ pub fn table_slices(
 ) -> Result<()> {
     if which == FOS_TERMS {
         for c in method_runs(p, seed, outputs) {
-            let mut rows = c.m.fos_terms.rows().peekable();
-            while rows.peek().is_some() {
+            c.m.fos_terms.for_each_piece(WRITE_SLICE_ROWS, |rows| {
                 let mut t = TableBuilder::default();
-                fos_term_rows(&mut t, &c, rows.by_ref().take(WRITE_SLICE_ROWS));
-                emit(t.finish())?;
-            }
+                fos_term_rows(&mut t, &c, rows);
+                emit(t.finish())
+            })?;
         }
         return Ok(());
     }
     if !SERIES_TABLES.contains(&which) {
-        return emit(table(p, seed, outputs, which));
+        return emit(table(p, seed, outputs, which)?);
     }
     for c in method_runs(p, seed, outputs) {
         if let Some(s) = &c.m.series {
@@ -616,7 +498,7 @@ fn outage_rows(outages: &mut TableBuilder, c: &RowCtx) {
 }
 
 /// Rows of `fos_terms.parquet` for `rows`, some of the FOS terms of one method run.
-fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx, rows: impl Iterator<Item = FosRow>) {
+fn fos_term_rows(fos: &mut TableBuilder, c: &RowCtx, rows: &[FosRow]) {
     let RowCtx { p, run, mi, dt, .. } = *c;
     let (name, label) = (&p.scenario.name, &p.methods[mi].label);
     for row in rows {

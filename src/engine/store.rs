@@ -431,7 +431,9 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
         .unwrap_or_else(|| Path::new("results").join(&scenario.name));
     let manifest = Manifest::of(&scenario, &text, scenario_path, opts.shard)?;
     let seed = scenario.seed;
-    let prepared = Prepared::new(scenario)?;
+    let mut prepared = Prepared::new(scenario)?;
+    // A long run's FOS terms wait in anonymous files beside its chunks until written.
+    prepared.spill_dir = Some(chunk_dir(&out));
     if opts.fresh {
         discard(&out)?;
     }
