@@ -237,6 +237,7 @@ fn run_command(a: RunArgs) -> Result<()> {
         out: a.out,
         progress: true,
         fresh: a.fresh,
+        ..Default::default()
     };
     run(&a.scenario, &opts, a.no_report)
 }

@@ -245,6 +245,7 @@ fn run(
         out: Some(out),
         progress: false,
         fresh: false,
+        ..Default::default()
     };
     let rep = compute(py, &prefix, move || {
         Ok(crate::engine::run(&scenario, &opts)?)

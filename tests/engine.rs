@@ -412,6 +412,56 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
 }
 
 #[test]
+fn series_written_in_parts_merge_to_the_bytes_of_whole_files() {
+    // A long kept run writes each series file in parts (their writers' metadata would
+    // otherwise grow with the run); the merge reads the parts in order.
+    use insbench::engine::runner::{SERIES_TABLES, TABLES};
+    let dir = tempfile::tempdir().unwrap();
+    // FOS hands its signals on a 5 s segment (250 samples) at a time: 4 pieces a run,
+    // and each of two methods has parts of its own.
+    let fos = |label: &str| {
+        format!(
+            "[[method]]\nlabel = \"{label}\"\nkind = \"fos\"\nsegmentation = {{ segment_s = 5.0 }}\n\
+             params = {{ band_hz = [0.0, 0.6] }}\n"
+        )
+    };
+    let methods = format!("{}\n{}", fos("F"), fos("G"));
+    let s = common::small_scenario(dir.path(), 4, 4, &methods);
+    let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
+    run(&s, &opts(&whole, 2, Shard::ALL)).unwrap();
+    let small = RunOptions {
+        series_part_rows: 37,
+        ..opts(&parts, 2, Shard::ALL)
+    };
+    run(&s, &small).unwrap();
+    let names = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d.join("chunks"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        v.sort();
+        v
+    };
+    let (a, b) = (names(&whole), names(&parts));
+    // Part 2 of FOS's signals of run 0 is there, and none of the whole run's.
+    let signals = TABLES[SERIES_TABLES[2]];
+    assert!(
+        b.contains(&format!("c00000.r0.m1.p2.{signals}.parquet")),
+        "{b:?}"
+    );
+    assert!(!a.iter().any(|n| n.contains(".p1.")), "{a:?}");
+    assert!(b.len() > a.len());
+    for name in TABLES.iter().chain(&["summary"]) {
+        let f = format!("{name}.parquet");
+        let (x, y) = (
+            std::fs::read(whole.join(&f)).unwrap(),
+            std::fs::read(parts.join(&f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs");
+    }
+}
+
+#[test]
 fn a_folder_with_the_earlier_one_series_file_per_run_merges_to_the_same_bytes() {
     // Earlier versions wrote a kept run's series as one file per table, the methods in
     // order; the merge reads either layout into the same final files.

@@ -40,6 +40,8 @@ pub struct Prepared {
     pub outages: Vec<(usize, usize)>,
     /// Where a long run's FOS terms are spilled (`FosTerms`; none: all are held).
     pub spill_dir: Option<std::path::PathBuf>,
+    /// Rows per part of a kept run's series file (`store::SERIES_PART_ROWS`).
+    pub series_part_rows: usize,
 }
 
 /// Whether the runs must hold the reference whole: a compensated method de-noises
@@ -111,6 +113,7 @@ impl Prepared {
             baseline,
             outages,
             spill_dir: None,
+            series_part_rows: super::store::SERIES_PART_ROWS,
         })
     }
 

@@ -89,6 +89,8 @@ pub struct RunOptions {
     pub progress: bool,
     /// Discard earlier results in the output folder instead of resuming them.
     pub fresh: bool,
+    /// Rows per part of a kept run's series file (default [`SERIES_PART_ROWS`]).
+    pub series_part_rows: usize,
 }
 
 impl Default for RunOptions {
@@ -100,6 +102,7 @@ impl Default for RunOptions {
             shard: Shard::ALL,
             out: None,
             progress: true,
+            series_part_rows: SERIES_PART_ROWS,
             fresh: false,
         }
     }
@@ -241,14 +244,38 @@ fn chunk_file(out: &Path, j: usize, table: &str) -> PathBuf {
 /// by piece as the run makes it and read by the merge after the chunk's own file of
 /// that table; `None`: the run's one file of earlier versions (all methods in order).
 fn series_file(out: &Path, j: usize, run: u64, mi: Option<usize>, table: &str) -> PathBuf {
-    let m = mi.map_or(String::new(), |mi| format!(".m{mi}"));
-    chunk_dir(out).join(format!("c{j:05}.r{run}{m}.{table}.parquet"))
+    series_part_file(out, (j, run), mi, 0, table)
 }
+
+/// Part `part` of [`series_file`]: a long series is written in parts of at most
+/// [`SERIES_PART_ROWS`] rows (part 0 has the name of a whole one).
+fn series_part_file(
+    out: &Path,
+    (j, run): (usize, u64),
+    mi: Option<usize>,
+    part: usize,
+    table: &str,
+) -> PathBuf {
+    let m = mi.map_or(String::new(), |mi| format!(".m{mi}"));
+    let p = if part == 0 {
+        String::new()
+    } else {
+        format!(".p{part}")
+    };
+    chunk_dir(out).join(format!("c{j:05}.r{run}{m}{p}.{table}.parquet"))
+}
+
+/// Rows per part of a kept run's series file: a Parquet writer holds the metadata of
+/// every row group it wrote until it closes, and an allocator keeps what they pinned,
+/// so a long series goes to files of 16 row groups (29 min at 75 Hz) one after another.
+pub const SERIES_PART_ROWS: usize = 16 * crate::io::table::INTERMEDIATE_ROW_GROUP_ROWS;
 
 /// The per-method series files of table `table` in `out`, by (chunk, run), each list in
 /// method order (a method without rows has no file).
 fn method_series_files(out: &Path, table: &str) -> BTreeMap<(usize, u64), Vec<PathBuf>> {
-    let mut found: BTreeMap<(usize, u64), Vec<(usize, PathBuf)>> = BTreeMap::new();
+    // (method, part) of each file of each (chunk, run).
+    type Found = BTreeMap<(usize, u64), Vec<((usize, usize), PathBuf)>>;
+    let mut found: Found = BTreeMap::new();
     let suffix = format!(".{table}.parquet");
     let entries = std::fs::read_dir(chunk_dir(out))
         .into_iter()
@@ -259,16 +286,21 @@ fn method_series_files(out: &Path, table: &str) -> BTreeMap<(usize, u64), Vec<Pa
         let Some(stem) = name.strip_suffix(&suffix) else {
             continue;
         };
-        // c{j}.r{run}.m{mi}
+        // c{j}.r{run}.m{mi}, then .p{part} for a part after the first
         let parts: Vec<&str> = stem.split('.').collect();
-        if let [c, r, m] = parts[..]
-            && let (Some(j), Some(run), Some(mi)) = (
-                c.strip_prefix('c').and_then(|v| v.parse().ok()),
-                r.strip_prefix('r').and_then(|v| v.parse().ok()),
-                m.strip_prefix('m').and_then(|v| v.parse().ok()),
-            )
+        let (c, r, m, p) = match parts[..] {
+            [c, r, m] => (c, r, m, "p0"),
+            [c, r, m, p] => (c, r, m, p),
+            _ => continue,
+        };
+        let num = |s: &str, prefix: char| s.strip_prefix(prefix).and_then(|v| v.parse().ok());
+        if let (Some(j), Some(run), Some(mi), Some(part)) =
+            (num(c, 'c'), num(r, 'r'), num(m, 'm'), num(p, 'p'))
         {
-            found.entry((j, run)).or_default().push((mi, e.path()));
+            found
+                .entry((j, run as u64))
+                .or_default()
+                .push(((mi, part), e.path()));
         }
     }
     found
@@ -287,7 +319,16 @@ struct SeriesFiles<'a> {
     out: &'a Path,
     at: (usize, u64),
     meta: &'a [(String, String)],
-    writers: Vec<[Option<TableWriter>; SERIES_TABLES.len()]>,
+    writers: Vec<[Option<SeriesWriter>; SERIES_TABLES.len()]>,
+    /// Parts written whole, moved into place with the rest when the run ends.
+    closed: Vec<crate::io::table::Closed>,
+}
+
+/// The open part of one series file: its writer, its index and the rows in it.
+struct SeriesWriter {
+    w: TableWriter,
+    part: usize,
+    rows: usize,
 }
 
 impl<'a> SeriesFiles<'a> {
@@ -305,6 +346,7 @@ impl<'a> SeriesFiles<'a> {
             writers: (0..prepared.methods.len())
                 .map(|_| Default::default())
                 .collect(),
+            closed: Vec::new(),
         }
     }
 
@@ -324,19 +366,31 @@ impl<'a> SeriesFiles<'a> {
             .iter()
             .position(|&w| w == which)
             .expect("a series piece belongs to a series table");
-        let w = match self.writers[mi][slot].as_mut() {
-            Some(w) => w,
-            None => self.writers[mi][slot].insert(TableWriter::create_intermediate(
-                &series_file(self.out, j, run, Some(mi), TABLES[which]),
-                t.schema(),
-                self.meta,
-            )?),
+        let writer = &mut self.writers[mi][slot];
+        let next = match writer.take() {
+            Some(full) if full.rows >= self.prepared.series_part_rows => {
+                self.closed.push(full.w.close()?);
+                full.part + 1
+            }
+            Some(open) => {
+                let w = writer.insert(open);
+                w.rows += t.n_rows();
+                return w.w.write(&t);
+            }
+            None => 0,
         };
-        w.write(&t)
+        let path = series_part_file(self.out, (j, run), Some(mi), next, TABLES[which]);
+        let w = writer.insert(SeriesWriter {
+            w: TableWriter::create_intermediate(&path, t.schema(), self.meta)?,
+            part: next,
+            rows: t.n_rows(),
+        });
+        w.w.write(&t)
     }
 
-    /// Close the files (each appears only now, so a killed run leaves none half-written),
-    /// and remove a file an earlier version left for this run, now superseded.
+    /// Close the files and move every part into place (each appears only now, so a killed
+    /// run leaves none half-written), and remove a file an earlier version left for this
+    /// run, now superseded.
     fn finish(self) -> Result<()> {
         let (j, run) = self.at;
         for &which in &SERIES_TABLES {
@@ -348,11 +402,13 @@ impl<'a> SeriesFiles<'a> {
                 _ => {}
             }
         }
-        self.writers
+        let mut closed = self.closed;
+        for w in self.writers.into_iter().flatten().flatten() {
+            closed.push(w.w.close()?);
+        }
+        closed
             .into_iter()
-            .flatten()
-            .flatten()
-            .try_for_each(TableWriter::finish)
+            .try_for_each(crate::io::table::Closed::commit)
     }
 }
 
@@ -434,6 +490,7 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
     let mut prepared = Prepared::new(scenario)?;
     // A long run's FOS terms wait in anonymous files beside its chunks until written.
     prepared.spill_dir = Some(chunk_dir(&out));
+    prepared.series_part_rows = opts.series_part_rows.max(1);
     if opts.fresh {
         discard(&out)?;
     }

@@ -551,8 +551,15 @@ impl TableWriter {
     }
 
     /// Close the file and move it into place (the temporary file is removed on any error).
-    pub fn finish(mut self) -> Result<()> {
-        let w = self.writer.take().expect("finish called once");
+    pub fn finish(self) -> Result<()> {
+        self.close()?.commit()
+    }
+
+    /// Close the file but leave it under its temporary name until [`Closed::commit`]
+    /// (so several files can appear together; the temporary file is removed on any
+    /// error, or when the closed file is dropped uncommitted).
+    pub fn close(mut self) -> Result<Closed> {
+        let w = self.writer.take().expect("close called once");
         let result = (|| {
             let perr = |e: parquet::errors::ParquetError| Error::Parquet {
                 path: self.path.clone(),
@@ -562,13 +569,42 @@ impl TableWriter {
             let file = inner
                 .into_inner()
                 .map_err(|e| Error::io(&self.tmp, e.into_error()))?;
-            file.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
-            std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::io(&self.path, e))
+            file.sync_all().map_err(|e| Error::io(&self.tmp, e))
         })();
         if result.is_err() {
             let _ = std::fs::remove_file(&self.tmp);
         }
+        result.map(|()| Closed {
+            path: std::mem::take(&mut self.path),
+            tmp: Some(std::mem::take(&mut self.tmp)),
+        })
+    }
+}
+
+/// A written file still under its temporary name.
+pub struct Closed {
+    path: PathBuf,
+    tmp: Option<PathBuf>,
+}
+
+impl Closed {
+    /// Move the file into place.
+    pub fn commit(mut self) -> Result<()> {
+        let tmp = self.tmp.take().expect("commit called once");
+        let result = std::fs::rename(&tmp, &self.path).map_err(|e| Error::io(&self.path, e));
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
         result
+    }
+}
+
+impl Drop for Closed {
+    fn drop(&mut self) {
+        // Never committed (an error elsewhere): leave no temporary file behind.
+        if let Some(tmp) = &self.tmp {
+            let _ = std::fs::remove_file(tmp);
+        }
     }
 }
 
