@@ -127,19 +127,21 @@ impl RefSource {
         }
     }
 
-    /// Hand epochs `0..` to `f` in consecutive blocks of `rows` (the last shorter), each
-    /// with the reference it is in and its range there: the held reference itself, or a
-    /// made block as a reference of its own (so only one block is held).
-    pub fn for_each_block(
+    /// Epochs `0..` in consecutive blocks of `rows` (the last shorter): `make` gets each
+    /// with the reference it is in and its range there (the held reference itself, or a
+    /// made block as a reference of its own), and `take` what it made once a made block
+    /// is dropped, so only one block, or what was made of it, is held at a time.
+    pub fn for_each_block<T>(
         &self,
         rows: usize,
-        mut f: impl FnMut(&Reference, std::ops::Range<usize>) -> Result<()>,
+        mut make: impl FnMut(&Reference, std::ops::Range<usize>) -> Result<T>,
+        mut take: impl FnMut(T) -> Result<()>,
     ) -> Result<()> {
         let n_epochs = self.n_samples() + 1;
         let m = match self {
             RefSource::Held { reference, .. } => {
                 for a in (0..n_epochs).step_by(rows) {
-                    f(reference, a..(a + rows).min(n_epochs))?;
+                    take(make(reference, a..(a + rows).min(n_epochs))?)?;
                 }
                 return Ok(());
             }
@@ -168,7 +170,9 @@ impl RefSource {
                     s = next;
                 }
             }
-            f(&block, 0..b - a)?;
+            let made = make(&block, 0..b - a)?;
+            drop(block);
+            take(made)?;
         }
         Ok(())
     }
@@ -421,8 +425,8 @@ mod tests {
         for rows in [1000, 3001, n_epochs, n_epochs + 5] {
             let batches = |src: &RefSource| {
                 let mut v = Vec::new();
-                src.for_each_block(rows, |r, range| {
-                    v.push(crate::io::reference::reference_batch(r, range)?);
+                src.for_each_block(rows, crate::io::reference::reference_batch, |b| {
+                    v.push(b);
                     Ok(())
                 })
                 .unwrap();

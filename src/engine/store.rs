@@ -521,13 +521,14 @@ fn write_reference(prepared: &Prepared, manifest: &Manifest, out: &Path) -> Resu
     // One row group per write: the writer cuts a whole batch at its row groups and
     // writes each as one piece, so these writes are the pieces it would make (the
     // pages, hence the bytes, as for one batch), and only one row group is held.
-    // A made reference is made here once more, a row group at a time.
+    // A made reference is made here once more, a row group at a time, and each block
+    // is dropped before its batch is written.
     let path = out.join("reference.parquet");
     let mut w: Option<TableWriter> = None;
+    let batch_of = crate::io::reference::reference_batch;
     prepared
         .reference
-        .for_each_block(ROW_GROUP_ROWS, |r, rows| {
-            let batch = crate::io::reference::reference_batch(r, rows)?;
+        .for_each_block(ROW_GROUP_ROWS, batch_of, |batch| {
             let w = match w.as_mut() {
                 Some(w) => w,
                 None => w.insert(TableWriter::create(
