@@ -53,9 +53,10 @@ impl RefSource {
         let n_epochs = generator.n_samples() + 1;
         let mut stream = generator.stream();
         if hold || n_epochs <= max_held {
-            let states = (0..n_epochs)
-                .map(|_| stream.next_state())
-                .collect::<Result<Vec<_>>>()?;
+            let mut states = Vec::with_capacity(n_epochs);
+            for _ in 0..n_epochs {
+                states.push(stream.next_state()?);
+            }
             let fs = generator.fs;
             let reference = Reference {
                 t_s: (0..n_epochs).map(|k| k as f64 / fs).collect(),

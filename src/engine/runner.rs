@@ -46,8 +46,8 @@ pub struct Prepared {
 
 /// Whether the runs must hold the reference whole: a compensated method de-noises
 /// the whole series at once against it.
-fn holds_reference(methods: &[AxisMethods]) -> bool {
-    methods.iter().any(|m| m.compensate != Compensate::None)
+fn holds_reference(methods: impl IntoIterator<Item = Compensate>) -> bool {
+    methods.into_iter().any(|c| c != Compensate::None)
 }
 
 /// The epochs the scenario's GPS fixes are taken at (none without a filter).
@@ -64,6 +64,10 @@ impl Prepared {
         let ctx = scenario.context();
         let flight = scenario.flight();
         let generator = motion::Generator::new(&flight, &motion::motion_for(&flight, 0))?;
+        // Made before the methods' tables, as the reference always was.
+        let hold = holds_reference(scenario.methods.iter().map(|m| m.compensate));
+        let n = generator.n_samples();
+        let reference = RefSource::new(generator, hold, &fix_epochs(&scenario, n + 1))?;
         let model = scenario.imu.resolve(&ctx)?;
         let methods = scenario
             .methods
@@ -90,9 +94,6 @@ impl Prepared {
             None => methods.iter().position(|m| m.kind == "raw"),
         };
         let fs = scenario.sample_rate_hz;
-        let n = generator.n_samples();
-        let hold = holds_reference(&methods);
-        let reference = RefSource::new(generator, hold, &fix_epochs(&scenario, n + 1))?;
         let outages = scenario
             .evaluation
             .outages
@@ -139,7 +140,7 @@ impl Prepared {
                 let fixes = fix_epochs(&self.scenario, n_epochs);
                 Ok(Some(RefSource::new(
                     generator,
-                    holds_reference(&self.methods),
+                    holds_reference(self.methods.iter().map(|m| m.compensate)),
                     &fixes,
                 )?))
             }

@@ -616,9 +616,10 @@ fn check_pitch(p: f64, t: f64, ctx: &str) -> Result<()> {
 pub fn reference_of(flight: &Flight<'_>, motion: &MotionConfig) -> Result<Reference> {
     let g = Generator::new(flight, motion)?;
     let mut stream = g.stream();
-    let states = (0..=g.n_samples())
-        .map(|_| stream.next_state())
-        .collect::<Result<Vec<_>>>()?;
+    let mut states = Vec::with_capacity(g.n_samples() + 1);
+    for _ in 0..=g.n_samples() {
+        states.push(stream.next_state()?);
+    }
     let fs = g.fs;
     let t_s: Vec<f64> = (0..=g.n_samples()).map(|k| k as f64 / fs).collect();
     let imu = nav::inverse(&g.earth, &states, fs);
