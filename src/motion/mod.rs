@@ -499,6 +499,49 @@ impl ChannelSignal {
     }
 }
 
+/// The pulses of one channel that can overlap the next interval: intervals only move
+/// forward, so a pulse joins once it has started and leaves once it has ended. The sum
+/// runs over them in the channel's order, as [`ChannelSignal::integral`]'s does, so it
+/// has its bits, without testing every pulse of a long drive at every epoch.
+#[derive(Debug, Clone)]
+struct ActivePulses {
+    /// Pulse indices by start time.
+    by_start: Vec<usize>,
+    next: usize,
+    /// Started and not yet known to have ended, in the channel's order.
+    active: Vec<usize>,
+}
+
+impl ActivePulses {
+    fn new(sig: &ChannelSignal) -> Self {
+        let mut by_start: Vec<usize> = (0..sig.pulses.len()).collect();
+        by_start.sort_by(|&i, &j| sig.pulses[i].t0.total_cmp(&sig.pulses[j].t0));
+        ActivePulses {
+            by_start,
+            next: 0,
+            active: Vec::new(),
+        }
+    }
+
+    /// ∫_a^b of the channel, for intervals given in increasing order.
+    fn integral(&mut self, sig: &ChannelSignal, a: f64, b: f64) -> f64 {
+        while let Some(&i) = self.by_start.get(self.next)
+            && sig.pulses[i].t0 < b
+        {
+            let at = self.active.partition_point(|&j| j < i);
+            self.active.insert(at, i);
+            self.next += 1;
+        }
+        self.active.retain(|&i| sig.pulses[i].breaks[3] > a);
+        self.active
+            .iter()
+            .map(|&i| &sig.pulses[i])
+            .filter(|p| p.breaks[3] > a && p.t0 < b)
+            .map(|p| p.integral(a, b))
+            .sum()
+    }
+}
+
 /// Compensated (Neumaier) running sum: keeps long integrals at rounding level.
 #[derive(Debug, Clone, Copy)]
 struct Sum {
@@ -681,6 +724,7 @@ impl Generator {
         RefStream {
             g: self,
             sums: self.angles0.map(Sum::new),
+            active: std::array::from_fn(|c| ActivePulses::new(&self.sig[c])),
             prev: None,
             k: 0,
         }
@@ -693,6 +737,8 @@ pub struct RefStream<'g> {
     g: &'g Generator,
     /// Speed, azimuth, pitch and roll, integrated up to epoch `k - 1`.
     sums: [Sum; 4],
+    /// Each channel's pulses that can still overlap the next interval.
+    active: [ActivePulses; 4],
     prev: Option<NavState>,
     k: usize,
 }
@@ -711,8 +757,8 @@ impl RefStream<'_> {
         let t = k as f64 / g.fs;
         if k > 0 {
             let a = (k - 1) as f64 / g.fs;
-            for (s, sig) in self.sums.iter_mut().zip(&g.sig) {
-                s.add(sig.integral(a, t));
+            for ((s, sig), on) in self.sums.iter_mut().zip(&g.sig).zip(&mut self.active) {
+                s.add(on.integral(sig, a, t));
             }
         }
         let [speed, az, pitch, roll] = &self.sums;
@@ -843,6 +889,35 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("initial.lat_deg"), "{e}");
+    }
+
+    #[test]
+    fn active_pulses_integrate_with_the_bits_of_every_pulse() {
+        // Pulses out of start order, three at once, nested and touching.
+        let mut m = String::new();
+        for (start, dur, f) in [
+            (9.0, 3.0, 0.3),
+            (0.5, 2.0, 0.0),
+            (1.0, 12.0, 0.1),
+            (2.5, 0.5, 1.0),
+            (3.0, 2.0, 0.2),
+            (12.0, 4.0, 0.4),
+        ] {
+            m += &format!(
+                "[[motion.yaw_rate]]\nstart_s = {start}\nduration_s = {dur}\namplitude_deg_s = 3.0\n\
+                 frequency_hz = {f}\nwindow = \"tukey\"\ntukey_alpha = 0.4\n"
+            );
+        }
+        let s = parse(&m).unwrap();
+        let sig = ChannelSignal::new(&s.motion, Channel::ALL[1]);
+        let mut on = ActivePulses::new(&sig);
+        let fs = 75.0;
+        for k in 1..=(20.0 * fs) as usize {
+            let (a, b) = ((k - 1) as f64 / fs, k as f64 / fs);
+            let (x, y) = (on.integral(&sig, a, b), sig.integral(a, b));
+            assert_eq!(x.to_bits(), y.to_bits(), "interval {k}");
+        }
+        assert!(on.active.is_empty(), "every pulse has ended by 20 s");
     }
 
     /// Closed form ∫ a·sin(ωτ + φ) dτ from 0 to τ.
