@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 use crate::axis::Axis;
-use crate::denoise::SegmentReport;
 use crate::denoise::fos::StopReason;
+use crate::denoise::{Pieces, SegmentReport};
 use crate::error::{Error, Result};
 
 /// Terms held in memory before a run with a spill folder moves them to its file
@@ -199,6 +199,17 @@ impl FosTerms {
             self.spill_held()?;
         }
         Ok(())
+    }
+
+    /// Take in the segment reports `pieces` made since the last call.
+    pub fn take_reports(&mut self, pieces: &mut Pieces) -> Result<()> {
+        let mut taken = Ok(());
+        pieces.drain_reports(|i, r| {
+            if taken.is_ok() {
+                taken = self.push(i, r);
+            }
+        });
+        taken
     }
 
     /// Move every held term to the spill file, a block per axis.

@@ -224,13 +224,7 @@ impl<'a> MethodStream<'a> {
             } => {
                 while let Some((a, b)) = pieces.next_piece().filter(|&(_, b)| b <= win.hi()) {
                     let y = pieces.make(m, win.slice(a, b))?;
-                    let mut pushed = Ok(());
-                    pieces.drain_reports(|i, r| {
-                        if pushed.is_ok() {
-                            pushed = terms.push(i, r);
-                        }
-                    });
-                    pushed?;
+                    terms.take_reports(pieces)?;
                     let block = std::array::from_fn(|i| y[i].as_slice());
                     c.take((a, block), r, nav, rmse, out.as_deref_mut())?;
                 }
