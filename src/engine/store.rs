@@ -247,8 +247,9 @@ fn series_file(out: &Path, j: usize, run: u64, mi: Option<usize>, table: &str) -
     series_part_file(out, (j, run), mi, 0, table)
 }
 
-/// Part `part` of [`series_file`]: a long series is written in parts of at most
-/// [`SERIES_PART_ROWS`] rows (part 0 has the name of a whole one).
+/// Part `part` of [`series_file`]: a long series is written in parts, each closed at
+/// the first piece that takes it to [`SERIES_PART_ROWS`] rows or more (part 0 has the
+/// name of a whole one).
 fn series_part_file(
     out: &Path,
     (j, run): (usize, u64),
