@@ -97,8 +97,6 @@ impl FosRow {
 #[derive(Debug, Clone, Default)]
 pub struct FosTerms {
     axes: [AxisTerms; 6],
-    /// Terms held in `axes`.
-    held: usize,
     /// Where terms go past [`SPILL_TERMS`] (none: all are held).
     dir: Option<PathBuf>,
     spill: Option<Spill>,
@@ -121,6 +119,8 @@ struct AxisTerms {
 #[derive(Debug, Clone)]
 struct Spill {
     file: Arc<Mutex<File>>,
+    /// What errors name: the folder, as the file has no name.
+    place: PathBuf,
     /// (offset, rows) of each block of each axis, in order.
     blocks: [Vec<(u64, usize)>; 6],
 }
@@ -194,8 +194,7 @@ impl FosTerms {
         let stop = seg.detail.stop_reason();
         a.segments
             .push((si, seg.start, seg.len, stop, a.terms.len()));
-        self.held += terms.len();
-        if self.held > SPILL_TERMS && self.dir.is_some() {
+        if self.dir.is_some() && self.held() > SPILL_TERMS {
             self.spill_held()?;
         }
         Ok(())
@@ -214,16 +213,19 @@ impl FosTerms {
 
     /// Move every held term to the spill file, a block per axis.
     fn spill_held(&mut self) -> Result<()> {
-        let dir = self.dir.as_deref().expect("spilling needs a folder");
-        let fail = |e| Error::io(dir.join("(temporary FOS terms file)"), e);
         if self.spill.is_none() {
-            let file = tempfile::tempfile_in(dir).map_err(fail)?;
+            let dir = self.dir.as_deref().expect("spilling needs a folder");
+            let place = dir.join("(temporary FOS terms file)");
+            let file = tempfile::tempfile_in(dir).map_err(|e| Error::io(&place, e))?;
             self.spill = Some(Spill {
                 file: Arc::new(Mutex::new(file)),
+                place,
                 blocks: Default::default(),
             });
         }
         let spill = self.spill.as_mut().expect("made above");
+        let place = spill.place.clone();
+        let fail = |e| Error::io(&place, e);
         let mut file = spill
             .file
             .lock()
@@ -245,8 +247,12 @@ impl FosTerms {
             a.segments.clear();
             a.terms.clear();
         }
-        self.held = 0;
         Ok(())
+    }
+
+    /// Terms held in memory.
+    fn held(&self) -> usize {
+        self.axes.iter().map(|a| a.terms.len()).sum()
     }
 
     /// Number of terms (rows).
@@ -254,7 +260,7 @@ impl FosTerms {
         let spilled = self.spill.as_ref().map_or(0, |s| {
             s.blocks.iter().flatten().map(|&(_, rows)| rows).sum()
         });
-        self.held + spilled
+        self.held() + spilled
     }
 
     /// Whether there are no terms (methods that fit none).
@@ -279,7 +285,7 @@ impl FosTerms {
         };
         for (i, axis) in Axis::ALL.into_iter().enumerate() {
             if let Some(s) = &self.spill {
-                s.read_axis(i, axis, self.dir.as_deref(), &mut take)?;
+                s.read_axis(i, axis, &mut take)?;
             }
             self.axes[i].rows(axis).try_for_each(&mut take)?;
         }
@@ -306,13 +312,8 @@ impl Spill {
         &self,
         i: usize,
         axis: Axis,
-        dir: Option<&Path>,
         take: &mut impl FnMut(FosRow) -> Result<()>,
     ) -> Result<()> {
-        let where_ = || {
-            dir.unwrap_or(Path::new("."))
-                .join("(temporary FOS terms file)")
-        };
         let mut buf = Vec::new();
         for &(at, rows) in &self.blocks[i] {
             buf.resize(rows * RECORD, 0);
@@ -320,7 +321,7 @@ impl Spill {
                 let mut file = self.file.lock().expect("no reader panics holding the file");
                 file.seek(SeekFrom::Start(at))
                     .and_then(|_| file.read_exact(&mut buf))
-                    .map_err(|e| Error::io(where_(), e))?;
+                    .map_err(|e| Error::io(&self.place, e))?;
             }
             for b in buf.chunks_exact(RECORD) {
                 take(FosRow::decode(axis, b))?;
@@ -387,7 +388,7 @@ mod tests {
         fill(&mut held, segments);
         fill(&mut spilled, segments);
         assert!(spilled.spill.is_some() && held.spill.is_none());
-        assert!(spilled.held > 0 && spilled.held <= SPILL_TERMS);
+        assert!(spilled.held() > 0 && spilled.held() <= SPILL_TERMS);
         assert_eq!(spilled.len(), held.len());
         assert_eq!(spilled.rows().unwrap(), held.rows().unwrap());
         for piece in [1, 8192, 7777, held.len(), held.len() + 1] {

@@ -51,21 +51,12 @@ impl RefSource {
         max_held: usize,
     ) -> Result<RefSource> {
         let n_epochs = generator.n_samples() + 1;
-        let mut stream = generator.stream();
         if hold || n_epochs <= max_held {
-            let mut states = Vec::with_capacity(n_epochs);
-            for _ in 0..n_epochs {
-                states.push(stream.next_state()?);
-            }
-            let fs = generator.fs;
-            let reference = Reference {
-                t_s: (0..n_epochs).map(|k| k as f64 / fs).collect(),
-                imu: nav::inverse(&generator.earth, &states, fs),
-                states,
-            };
+            let reference = generator.reference()?;
             let terms = RefEpoch::all(&generator.earth, &reference.states);
             return Ok(RefSource::Held { reference, terms });
         }
+        let mut stream = generator.stream();
         let first = stream.next_state()?;
         let mut fix_states = Vec::with_capacity(fix_epochs.len());
         let mut s = first;

@@ -44,30 +44,30 @@ pub struct Prepared {
     pub series_part_rows: usize,
 }
 
-/// Whether the runs must hold the reference whole: a compensated method de-noises
-/// the whole series at once against it.
-fn holds_reference(methods: impl IntoIterator<Item = Compensate>) -> bool {
-    methods.into_iter().any(|c| c != Compensate::None)
-}
-
-/// The epochs the scenario's GPS fixes are taken at (none without a filter).
-fn fix_epochs(scenario: &Scenario, n_epochs: usize) -> Vec<usize> {
-    match (scenario.evaluation.outage_mode, &scenario.gps) {
+/// The reference of `scenario` flown with `motion`. A compensated method de-noises the
+/// whole series at once against it, so then it is held whole at any length; otherwise a
+/// long one keeps the states at the scenario's GPS fix epochs (none without a filter).
+fn reference_source(scenario: &Scenario, motion: &motion::MotionConfig) -> Result<RefSource> {
+    let generator = motion::Generator::new(&scenario.flight(), motion)?;
+    let hold = scenario
+        .methods
+        .iter()
+        .any(|m| m.compensate != Compensate::None);
+    let n_epochs = generator.n_samples() + 1;
+    let fixes = match (scenario.evaluation.outage_mode, &scenario.gps) {
         (OutageMode::Kf, Some(cfg)) => kf::fix_epochs(cfg, n_epochs, scenario.sample_rate_hz),
         _ => Vec::new(),
-    }
+    };
+    RefSource::new(generator, hold, &fixes)
 }
 
 impl Prepared {
     /// Build the reference, the error model and the methods of a scenario.
     pub fn new(scenario: Scenario) -> Result<Prepared> {
         let ctx = scenario.context();
-        let flight = scenario.flight();
-        let generator = motion::Generator::new(&flight, &motion::motion_for(&flight, 0))?;
         // Made before the methods' tables, as the reference always was.
-        let hold = holds_reference(scenario.methods.iter().map(|m| m.compensate));
-        let n = generator.n_samples();
-        let reference = RefSource::new(generator, hold, &fix_epochs(&scenario, n + 1))?;
+        let reference = reference_source(&scenario, &motion::motion_for(&scenario.flight(), 0))?;
+        let n = reference.n_samples();
         let model = scenario.imu.resolve(&ctx)?;
         let methods = scenario
             .methods
@@ -133,16 +133,8 @@ impl Prepared {
     pub(super) fn own_reference(&self, run: u64) -> Result<Option<RefSource>> {
         match &self.scenario.motion.random {
             Some(r) if r.per_run && run != 0 => {
-                let flight = self.scenario.flight();
-                let motion = motion::motion_for(&flight, run);
-                let generator = motion::Generator::new(&flight, &motion)?;
-                let n_epochs = generator.n_samples() + 1;
-                let fixes = fix_epochs(&self.scenario, n_epochs);
-                Ok(Some(RefSource::new(
-                    generator,
-                    holds_reference(self.methods.iter().map(|m| m.compensate)),
-                    &fixes,
-                )?))
+                let motion = motion::motion_for(&self.scenario.flight(), run);
+                Ok(Some(reference_source(&self.scenario, &motion)?))
             }
             _ => Ok(None),
         }

@@ -657,16 +657,7 @@ fn check_pitch(p: f64, t: f64, ctx: &str) -> Result<()> {
 /// Build the reference trajectory and IMU of a scenario flown with `motion`
 /// (validated here like hand-written manoeuvres).
 pub fn reference_of(flight: &Flight<'_>, motion: &MotionConfig) -> Result<Reference> {
-    let g = Generator::new(flight, motion)?;
-    let mut stream = g.stream();
-    let mut states = Vec::with_capacity(g.n_samples() + 1);
-    for _ in 0..=g.n_samples() {
-        states.push(stream.next_state()?);
-    }
-    let fs = g.fs;
-    let t_s: Vec<f64> = (0..=g.n_samples()).map(|k| k as f64 / fs).collect();
-    let imu = nav::inverse(&g.earth, &states, fs);
-    Ok(Reference { t_s, states, imu })
+    Generator::new(flight, motion)?.reference()
 }
 
 /// What makes the reference epoch by epoch: the validated manoeuvres of one flight.
@@ -717,6 +708,22 @@ impl Generator {
     /// Number of IMU samples (the states are one more).
     pub fn n_samples(&self) -> usize {
         self.n
+    }
+
+    /// The whole reference: every state, and the IMU by [`nav::inverse`].
+    pub fn reference(&self) -> Result<Reference> {
+        let n_epochs = self.n + 1;
+        let mut stream = self.stream();
+        let mut states = Vec::with_capacity(n_epochs);
+        for _ in 0..n_epochs {
+            states.push(stream.next_state()?);
+        }
+        let fs = self.fs;
+        Ok(Reference {
+            t_s: (0..n_epochs).map(|k| k as f64 / fs).collect(),
+            imu: nav::inverse(&self.earth, &states, fs),
+            states,
+        })
     }
 
     /// The states from epoch 0 on.
