@@ -497,13 +497,23 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
     }
     open_folder(&out, &manifest)?;
     write_scenario_copy(&out, &text, scenario_path)?;
-    // Always rewritten: a reference left by an earlier experiment must not survive.
-    write_reference(&prepared, &manifest, &out)?;
-    let (computed, total) = compute_chunks(&prepared, &manifest, &out, seed, opts)?;
+    let pool = worker_pool(opts.jobs)?;
+    let (computed, total) = std::thread::scope(|s| {
+        // Always rewritten: a reference left by an earlier experiment must not survive.
+        // It is written on a thread of its own while the runs are computed (a job of
+        // fewer runs than cores leaves a core for it).
+        let reference = s.spawn(|| write_reference(&prepared, &manifest, &out));
+        let computed = compute_chunks(&prepared, &manifest, &out, seed, opts, &pool);
+        let written = reference
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        written.and(computed)
+    })?;
     // The reference trajectory and IMU are not needed by the merge.
     drop(prepared);
     let summary = if opts.shard.count == 1 {
-        Some(merge_summary(std::slice::from_ref(&out), &out)?)
+        // On the workers, which encode each final file's columns side by side.
+        Some(pool.install(|| merge_summary(std::slice::from_ref(&out), &out))?)
     } else {
         None
     };
@@ -517,7 +527,7 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
     })
 }
 
-/// Write reference.parquet; the table is dropped before the runs start.
+/// Write reference.parquet, a row group at a time (no more of it is ever held).
 fn write_reference(prepared: &Prepared, manifest: &Manifest, out: &Path) -> Result<()> {
     // One row group per write: the writer cuts a whole batch at its row groups and
     // writes each as one piece, so these writes are the pieces it would make (the
@@ -636,6 +646,7 @@ fn compute_chunks(
     out: &Path,
     seed: u64,
     opts: &RunOptions,
+    pool: &rayon::ThreadPool,
 ) -> Result<(usize, usize)> {
     let chunks = manifest.chunks();
     let pending: Vec<usize> = (0..chunks.len())
@@ -661,12 +672,11 @@ fn compute_chunks(
         .sum();
     let total: usize = chunks.iter().map(Vec::len).sum();
     let bar = progress_bar(opts.progress, todo);
-    let pool = worker_pool(opts.jobs)?;
     for (&j, kept) in pending.iter().zip(&kept) {
         let missing: Vec<u64> = chunks[j][kept.len()..].to_vec();
         let mut files = ChunkFiles::new(prepared, seed, (out, j), manifest, kept)?;
         compute_runs(
-            &pool,
+            pool,
             prepared,
             &missing,
             (out, j),

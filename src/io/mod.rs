@@ -1,6 +1,7 @@
 //! File formats: column tables written as Parquet or CSV, always atomically.
 
 pub mod atomic;
+pub mod encode;
 pub mod imu_log;
 pub mod reference;
 pub mod rtklib;

@@ -14,13 +14,13 @@ use arrow_array::{
     StringArray, UInt32Array, UInt64Array,
 };
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
-use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::Compression;
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
 use super::atomic::temp_path;
+use super::encode::ColumnParallelWriter;
 use crate::error::{Error, Result};
 
 /// One column of a [`Table`].
@@ -480,7 +480,7 @@ pub const INTERMEDIATE_ROW_GROUP_ROWS: usize = 8_192;
 pub struct TableWriter {
     path: PathBuf,
     tmp: PathBuf,
-    writer: Option<ArrowWriter<BufWriter<File>>>,
+    writer: Option<ColumnParallelWriter<BufWriter<File>>>,
 }
 
 impl TableWriter {
@@ -521,12 +521,13 @@ impl TableWriter {
             .set_dictionary_enabled(dictionary)
             .set_key_value_metadata(Some(file_metadata(&schema, metadata)))
             .build();
-        let writer =
-            ArrowWriter::try_new(BufWriter::new(file), schema, Some(props)).map_err(|e| {
-                Error::Parquet {
-                    path: path.to_path_buf(),
-                    message: e.to_string(),
-                }
+        // On a worker of a rayon pool (the merge, the reference, a kept run's series) the
+        // columns are encoded on the pool's threads; elsewhere on this thread alone.
+        let parallel = rayon::current_thread_index().is_some();
+        let writer = ColumnParallelWriter::try_new(BufWriter::new(file), schema, props, parallel)
+            .map_err(|e| Error::Parquet {
+                path: path.to_path_buf(),
+                message: e.to_string(),
             })?;
         Ok(TableWriter {
             path: path.to_path_buf(),
