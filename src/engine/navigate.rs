@@ -36,6 +36,75 @@ pub enum SeriesPart<'a> {
     OutageErrors(&'a [Vec<EpochError>]),
 }
 
+/// A [`SeriesPart`] that owns its rows, to be written on another thread.
+#[derive(Debug, Clone)]
+pub enum OwnedSeriesPart {
+    /// See [`SeriesPart::Errors`].
+    Errors {
+        /// First epoch.
+        k0: usize,
+        /// Errors, one per epoch.
+        errors: Vec<EpochError>,
+        /// Estimated (lat rad, lon rad, h m), one per epoch.
+        positions: Vec<(f64, f64, f64)>,
+    },
+    /// See [`SeriesPart::Signals`].
+    Signals {
+        /// First sample.
+        k0: usize,
+        /// Sample times, s.
+        t_s: Vec<f64>,
+        /// The six axes in `Axis::ALL` order.
+        axes: [Vec<f64>; 6],
+    },
+    /// See [`SeriesPart::OutageErrors`].
+    OutageErrors(Vec<Vec<EpochError>>),
+}
+
+impl OwnedSeriesPart {
+    /// A copy of `part`'s rows.
+    pub fn of(part: &SeriesPart<'_>) -> OwnedSeriesPart {
+        match *part {
+            SeriesPart::Errors {
+                k0,
+                errors,
+                positions,
+            } => OwnedSeriesPart::Errors {
+                k0,
+                errors: errors.to_vec(),
+                positions: positions.to_vec(),
+            },
+            SeriesPart::Signals { k0, t_s, axes } => OwnedSeriesPart::Signals {
+                k0,
+                t_s: t_s.to_vec(),
+                axes: axes.map(<[f64]>::to_vec),
+            },
+            SeriesPart::OutageErrors(o) => OwnedSeriesPart::OutageErrors(o.to_vec()),
+        }
+    }
+
+    /// The part, borrowed back.
+    pub fn as_part(&self) -> SeriesPart<'_> {
+        match self {
+            OwnedSeriesPart::Errors {
+                k0,
+                errors,
+                positions,
+            } => SeriesPart::Errors {
+                k0: *k0,
+                errors,
+                positions,
+            },
+            OwnedSeriesPart::Signals { k0, t_s, axes } => SeriesPart::Signals {
+                k0: *k0,
+                t_s,
+                axes: std::array::from_fn(|i| axes[i].as_slice()),
+            },
+            OwnedSeriesPart::OutageErrors(o) => SeriesPart::OutageErrors(o),
+        }
+    }
+}
+
 /// Per-epoch series kept for chosen runs.
 #[derive(Debug, Clone)]
 pub struct Series {

@@ -11,7 +11,7 @@ use crate::earth::Earth;
 use crate::engine::OutageMode;
 pub use crate::engine::fos_terms::{FosRow, FosTerms};
 use crate::engine::metrics::{EpochError, NavMetrics, improvement_pct};
-pub use crate::engine::navigate::{Series, SeriesPart};
+pub use crate::engine::navigate::{OwnedSeriesPart, Series, SeriesPart};
 use crate::engine::refwindow::RefSource;
 use crate::engine::registry::RUN_METRICS;
 use crate::error::{Error, Result};

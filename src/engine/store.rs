@@ -23,7 +23,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use super::runner::{
-    Prepared, SERIES_TABLES, SeriesCtx, SeriesPart, TABLES, part_table, table_slices,
+    OwnedSeriesPart, Prepared, SERIES_TABLES, SeriesCtx, SeriesPart, TABLES, part_table,
+    table_slices,
 };
 use super::summary;
 use crate::error::{Error, Result};
@@ -726,10 +727,15 @@ fn compute_runs(
     let next = AtomicUsize::new(0);
     let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<super::RunOutput>)>();
     let one = |r: u64| -> Result<super::RunOutput> {
-        let mut series = SeriesFiles::new(prepared, out, (j, r), &meta);
-        let mut sink = |mi: usize, part: SeriesPart<'_>| series.write(mi, part);
-        let o = prepared.run_streaming(seed, r, Some(&mut sink))?;
-        series.finish()?;
+        let files = SeriesFiles::new(prepared, out, (j, r), &meta);
+        let o = if prepared.keeps_series(r) {
+            run_kept(prepared, (seed, r), files)?
+        } else {
+            let o = prepared.run_streaming(seed, r, None)?;
+            // No series: this only removes what an earlier version left for the run.
+            files.finish()?;
+            o
+        };
         bar.inc(1);
         Ok(o)
     };
@@ -764,6 +770,53 @@ fn compute_runs(
             next.store(missing.len(), Ordering::Relaxed);
         }
         result
+    })
+}
+
+/// Parts of a kept run's series waiting for its writer thread: enough to keep the run
+/// from waiting on a burst of small parts, few enough to bound what waits (a part holds
+/// at most one 8 Ki-row slice).
+const SERIES_QUEUE_PARTS: usize = 16;
+
+/// Compute kept run `r` while a thread of its own writes its series into `files`, so
+/// the run's thread does not encode them. The parts reach the files in the order the
+/// run makes them (the same write calls, so the same bytes); the files are moved into
+/// place only when the run succeeded, and removed otherwise.
+fn run_kept(
+    prepared: &Prepared,
+    (seed, r): (u64, u64),
+    mut files: SeriesFiles<'_>,
+) -> Result<super::RunOutput> {
+    type Msg = Option<(usize, OwnedSeriesPart)>;
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Msg>(SERIES_QUEUE_PARTS);
+    std::thread::scope(|s| {
+        let writer = s.spawn(move || -> Result<()> {
+            loop {
+                match rx.recv() {
+                    Ok(Some((mi, part))) => files.write(mi, part.as_part())?,
+                    // The run succeeded: move the files into place.
+                    Ok(None) => return files.finish(),
+                    // The run failed: its files are dropped unfinished, which removes them.
+                    Err(_) => return Ok(()),
+                }
+            }
+        });
+        let stopped = || Error::Internal("the series writer stopped".into());
+        let mut sink = |mi: usize, part: SeriesPart<'_>| {
+            tx.send(Some((mi, OwnedSeriesPart::of(&part))))
+                .map_err(|_| stopped())
+        };
+        let o = prepared.run_streaming(seed, r, Some(&mut sink));
+        if o.is_ok() {
+            // The writer may have stopped on an error of its own, returned below.
+            let _ = tx.send(None);
+        }
+        drop(tx);
+        let written = writer
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        // The writer's own error first: the run's then only says the writer stopped.
+        written.and(o)
     })
 }
 

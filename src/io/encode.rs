@@ -175,7 +175,9 @@ mod tests {
             Field::new("method", DataType::Utf8, true),
         ]));
         let f = |i: usize| ((i as u64).wrapping_mul(2654435761) ^ salt) as f64 / 7.0;
-        let run: ArrayRef = Arc::new(Int64Array::from_iter_values((0..rows).map(|i| i as i64 / 97)));
+        let run: ArrayRef = Arc::new(Int64Array::from_iter_values(
+            (0..rows).map(|i| i as i64 / 97),
+        ));
         let x: ArrayRef = Arc::new(Float64Array::from_iter(
             (0..rows).map(|i| (i % 13 != 5).then(|| f(i))),
         ));
@@ -200,7 +202,10 @@ mod tests {
     }
 
     fn side_by_side(writes: &[RecordBatch], p: WriterProperties, parallel: bool) -> Vec<u8> {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
         pool.install(|| {
             let mut w =
                 ColumnParallelWriter::try_new(Vec::new(), writes[0].schema(), p, parallel).unwrap();

@@ -526,9 +526,9 @@ impl TableWriter {
         let parallel = rayon::current_thread_index().is_some();
         let writer = ColumnParallelWriter::try_new(BufWriter::new(file), schema, props, parallel)
             .map_err(|e| Error::Parquet {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
         Ok(TableWriter {
             path: path.to_path_buf(),
             tmp,
