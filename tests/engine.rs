@@ -462,6 +462,44 @@ fn series_written_in_parts_merge_to_the_bytes_of_whole_files() {
 }
 
 #[test]
+fn a_kept_run_whose_series_cannot_be_written_fails_with_that_error_and_leaves_no_series() {
+    // A kept run's series are written on a thread of their own: when that thread cannot
+    // write, the run stops with its error (not a bare "writer stopped"), and no part of
+    // the run's series, written or half-written, is left for a later merge to read.
+    use insbench::engine::runner::{SERIES_TABLES, TABLES};
+    let dir = tempfile::tempdir().unwrap();
+    let fos = "[[method]]\nlabel = \"F\"\nkind = \"fos\"\nsegmentation = { segment_s = 1.0 }\n\
+               params = { band_hz = [0.0, 5.0] }\n";
+    let s = common::small_scenario(dir.path(), 2, 2, fos);
+    let out = dir.path().join("out");
+    // The temporary name of the second part of F's signals in run 0 (50-sample pieces
+    // of 37-row parts: made after the first part is closed) is taken by a folder.
+    let signals = TABLES[SERIES_TABLES[2]];
+    let blocked = out.join("chunks").join(format!(
+        ".c00000.r0.m0.p1.{signals}.parquet.tmp-{}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&blocked).unwrap();
+    let small = RunOptions {
+        series_part_rows: 37,
+        ..opts(&out, 1, Shard::ALL)
+    };
+    let err = run(&s, &small).unwrap_err().to_string();
+    assert!(
+        err.contains(&format!("c00000.r0.m0.p1.{signals}.parquet")),
+        "{err}"
+    );
+    let left: Vec<String> = std::fs::read_dir(out.join("chunks"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.contains(".r0."))
+        .collect();
+    let folder = blocked.file_name().unwrap().to_str().unwrap().to_string();
+    assert_eq!(left, vec![folder], "series files left behind");
+    assert!(!out.join("chunks").join("c00000.done").exists());
+}
+
+#[test]
 fn a_folder_with_the_earlier_one_series_file_per_run_merges_to_the_same_bytes() {
     // Earlier versions wrote a kept run's series as one file per table, the methods in
     // order; the merge reads either layout into the same final files.
@@ -572,7 +610,7 @@ fn held_made_and_per_epoch_reference_terms_give_the_same_bits() {
                [evaluation]\noutage_mode = \"kf\"\n";
     let methods = "[[method]]\nlabel = \"NSY\"\nkind = \"raw\"\n\n[[method]]\nlabel = \"F\"\n\
                    kind = \"fos\"\nsegmentation = { segment_s = 5.0 }\n\
-                   params = { band_hz = [0.0, 0.6] }\n";
+                   params = { band_hz = [0.0, 5.0] }\n";
     for kf in [false, true] {
         let dir = tempfile::tempdir().unwrap();
         let s = common::small_scenario(dir.path(), 4, 4, methods);
