@@ -610,7 +610,7 @@ fn held_made_and_per_epoch_reference_terms_give_the_same_bits() {
                [evaluation]\noutage_mode = \"kf\"\n";
     let methods = "[[method]]\nlabel = \"NSY\"\nkind = \"raw\"\n\n[[method]]\nlabel = \"F\"\n\
                    kind = \"fos\"\nsegmentation = { segment_s = 5.0 }\n\
-                   params = { band_hz = [0.0, 5.0] }\n";
+                   params = { band_hz = [0.0, 0.6] }\n";
     for kf in [false, true] {
         let dir = tempfile::tempdir().unwrap();
         let s = common::small_scenario(dir.path(), 4, 4, methods);
