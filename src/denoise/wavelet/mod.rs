@@ -26,6 +26,7 @@ use crate::error::{Error, Result};
 pub use threshold::{
     Rescaling, ThresholdMode, ThresholdRule, noise_estimate, sure_threshold, thselect, wthresh,
 };
+use threshold::{noise_estimate_in, thselect_in};
 pub use transform::{Daubechies, MAX_ORDER, dwt, dwt_len, idwt, max_level, wavedec, waverec};
 
 /// Decomposition level: fixed, or the maximum for each segment.
@@ -154,22 +155,29 @@ impl Wavelet {
     pub fn resolve_level(&self, n: usize) -> Result<usize> {
         let f = self.wavelet.filter_len();
         let max = max_level(n, f);
-        let formula = format!(
-            "floor(log2(N/(len_f−1))) = {max} for {} (len_f = {f}) on a segment of N = {n} samples",
-            self.wavelet.name()
-        );
+        // Made only for an error: this runs for every segment.
+        let formula = || {
+            format!(
+                "floor(log2(N/(len_f−1))) = {max} for {} (len_f = {f}) on a segment of N = {n} samples",
+                self.wavelet.name()
+            )
+        };
         match self.level {
             Level::Fixed(l) if l > max => Err(Error::invalid(
                 &self.context,
                 "level",
-                format!("level {l} exceeds the maximum {formula}; lower it or use \"max\""),
+                format!(
+                    "level {l} exceeds the maximum {}; lower it or use \"max\"",
+                    formula()
+                ),
             )),
             Level::Fixed(l) => Ok(l),
             Level::Max if max == 0 => Err(Error::invalid(
                 &self.context,
                 "level",
                 format!(
-                    "\"max\" gives no level: {formula}; one level needs N ≥ {}",
+                    "\"max\" gives no level: {}; one level needs N ≥ {}",
+                    formula(),
                     2 * (f - 1)
                 ),
             )),
@@ -193,18 +201,29 @@ impl Wavelet {
             )));
         }
         let level = self.resolve_level(x.len())?;
-        let mut coeffs = wavedec(x, &self.wavelet, level)?;
-        let total: usize = coeffs.iter().map(Vec::len).sum();
-        // coeffs[level] is cD_1 (finest), coeffs[1] is cD_level.
+        WDEN_SCRATCH.with_borrow_mut(|sc| {
+            sc.levels.decompose(x, &self.wavelet, level)?;
+            let thresholds = self.threshold_levels(sc, level);
+            let mut y = Vec::with_capacity(x.len());
+            sc.levels.reconstruct(&self.wavelet, x.len(), &mut y)?;
+            Ok((y, thresholds))
+        })
+    }
+
+    /// Threshold every detail level held in `sc` in place; the thresholds, finest first.
+    fn threshold_levels(&self, sc: &mut WdenScratch, level: usize) -> Vec<f64> {
+        let total = sc.levels.total();
         let s1 = match self.rescaling {
             Rescaling::One => 1.0,
-            Rescaling::Sln | Rescaling::Mln => noise_estimate(&coeffs[level]),
+            Rescaling::Sln | Rescaling::Mln => {
+                noise_estimate_in(sc.levels.detail_mut(1), &mut sc.scaled)
+            }
         };
         let mut thresholds = Vec::with_capacity(level);
         for k in 1..=level {
-            let d = &mut coeffs[level + 1 - k];
+            let d = sc.levels.detail_mut(k);
             let s = match self.rescaling {
-                Rescaling::Mln => noise_estimate(d),
+                Rescaling::Mln => noise_estimate_in(d, &mut sc.scaled),
                 _ => s1,
             };
             let unit_thr = match self.threshold {
@@ -214,8 +233,9 @@ impl Wavelet {
                     if s == 0.0 || s < f64::EPSILON.sqrt() * max {
                         0.0
                     } else {
-                        let scaled: Vec<f64> = d.iter().map(|v| v / s).collect();
-                        thselect(&scaled, rule)
+                        sc.scaled.clear();
+                        sc.scaled.extend(d.iter().map(|v| v / s));
+                        thselect_in(&sc.scaled, rule, &mut sc.bits)
                     }
                 }
             };
@@ -223,10 +243,21 @@ impl Wavelet {
             wthresh(d, self.mode, thr);
             thresholds.push(thr);
         }
-        let mut y = waverec(&coeffs, &self.wavelet)?;
-        y.truncate(x.len());
-        Ok((y, thresholds))
+        thresholds
     }
+}
+
+/// What [`Wavelet::wden`] reuses from one segment to the next on a thread: the levels
+/// of the transform and the thresholds' work buffers.
+#[derive(Debug, Default)]
+struct WdenScratch {
+    levels: transform::Levels,
+    scaled: Vec<f64>,
+    bits: Vec<u64>,
+}
+
+thread_local! {
+    static WDEN_SCRATCH: std::cell::RefCell<WdenScratch> = Default::default();
 }
 
 impl Denoiser for Wavelet {
@@ -256,9 +287,79 @@ impl Denoiser for Wavelet {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     fn table(src: &str) -> toml::Table {
         src.parse().unwrap()
+    }
+
+    /// `wden` as the public functions compute it, each step in fresh vectors: the
+    /// oracle of the reused buffers.
+    fn wden_fresh(w: &Wavelet, x: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let level = w.resolve_level(x.len()).unwrap();
+        let mut coeffs = wavedec(x, &w.wavelet, level).unwrap();
+        let total: usize = coeffs.iter().map(Vec::len).sum();
+        let s1 = match w.rescaling {
+            Rescaling::One => 1.0,
+            _ => noise_estimate(&coeffs[level]),
+        };
+        let mut thresholds = Vec::new();
+        for k in 1..=level {
+            let d = &mut coeffs[level + 1 - k];
+            let s = match w.rescaling {
+                Rescaling::Mln => noise_estimate(d),
+                _ => s1,
+            };
+            let unit_thr = match w.threshold {
+                ThresholdRule::Sqtwolog => (2.0 * (total as f64).ln()).sqrt(),
+                rule => {
+                    let max = d.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    if s == 0.0 || s < f64::EPSILON.sqrt() * max {
+                        0.0
+                    } else {
+                        thselect(&d.iter().map(|v| v / s).collect::<Vec<_>>(), rule)
+                    }
+                }
+            };
+            wthresh(d, w.mode, unit_thr * s);
+            thresholds.push(unit_thr * s);
+        }
+        let mut y = waverec(&coeffs, &w.wavelet).unwrap();
+        y.truncate(x.len());
+        (y, thresholds)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        /// Segments of changing lengths and levels de-noised one after another on one
+        /// thread (so each reuses what the one before left) give the bits of the oracle.
+        #[test]
+        fn reused_buffers_give_the_bits_of_fresh_ones(
+            segs in proptest::collection::vec(
+                (proptest::collection::vec(-5.0f64..5.0, 8..400), 1usize..=6), 1..5),
+            order in 1usize..=8,
+            rule in 0usize..3,
+            mode in 0usize..2,
+            scal in 0usize..3,
+        ) {
+            let rule = [ThresholdRule::Rigrsure, ThresholdRule::Sqtwolog, ThresholdRule::Heursure][rule];
+            let mode = [ThresholdMode::Soft, ThresholdMode::Hard][mode];
+            let scal = [Rescaling::One, Rescaling::Sln, Rescaling::Mln][scal];
+            let db = Daubechies::new(order).unwrap();
+            for (x, level) in &segs {
+                let max = max_level(x.len(), db.filter_len());
+                let level = if max == 0 { Level::Fixed(1) } else { Level::Fixed((*level).min(max)) };
+                let w = Wavelet::new(db.clone(), level, rule, mode, scal);
+                if w.resolve_level(x.len()).is_err() {
+                    continue;
+                }
+                let (y, thr) = w.wden(x).unwrap();
+                let (y0, thr0) = wden_fresh(&w, x);
+                let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+                prop_assert_eq!(bits(&y), bits(&y0));
+                prop_assert_eq!(bits(&thr), bits(&thr0));
+            }
+        }
     }
 
     #[test]

@@ -40,9 +40,9 @@ pub enum Rescaling {
     Mln,
 }
 
-/// Median as MATLAB `median`: mean of the two middle values for even counts.
-fn median(x: &[f64]) -> f64 {
-    let mut v = x.to_vec();
+/// Median as MATLAB `median` (the mean of the two middle values for even counts) of
+/// `v`, sorting it in place.
+fn median_in(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n == 0 {
@@ -56,17 +56,31 @@ fn median(x: &[f64]) -> f64 {
 
 /// Noise estimate median(|x|)/0.6745 (MATLAB `wnoisest`; Donoho & Johnstone 1994).
 pub fn noise_estimate(x: &[f64]) -> f64 {
-    let abs: Vec<f64> = x.iter().map(|v| v.abs()).collect();
-    median(&abs) / 0.6745
+    noise_estimate_in(x, &mut Vec::new())
+}
+
+/// [`noise_estimate`] with a buffer the caller reuses.
+pub(crate) fn noise_estimate_in(x: &[f64], abs: &mut Vec<f64>) -> f64 {
+    abs.clear();
+    abs.extend(x.iter().map(|v| v.abs()));
+    median_in(abs) / 0.6745
 }
 
 /// |x| in ascending order. The bits of a non-negative float order as its value and
 /// equal values are equal bits, so an unstable integer sort gives exactly the stable
 /// float sort's result, faster.
+#[cfg(test)]
 fn sorted_abs(x: &[f64]) -> Vec<f64> {
-    let mut bits: Vec<u64> = x.iter().map(|v| v.abs().to_bits()).collect();
-    bits.sort_unstable();
+    let mut bits = Vec::new();
+    sorted_abs_bits(x, &mut bits);
     bits.into_iter().map(f64::from_bits).collect()
+}
+
+/// The bits of |x| in ascending order (see [`sorted_abs`]), into a reused buffer.
+fn sorted_abs_bits(x: &[f64], bits: &mut Vec<u64>) {
+    bits.clear();
+    bits.extend(x.iter().map(|v| v.abs().to_bits()));
+    bits.sort_unstable();
 }
 
 /// SURE threshold (`rigrsure`) of x, assuming unit noise.
@@ -75,20 +89,26 @@ fn sorted_abs(x: &[f64]) -> Vec<f64> {
 /// (Donoho & Johnstone 1995, JASA 90:1200; MATLAB thselect.m), the threshold is
 /// √w at the first minimum. Evaluated in the same order as MATLAB.
 pub fn sure_threshold(x: &[f64]) -> f64 {
+    sure_threshold_in(x, &mut Vec::new())
+}
+
+/// [`sure_threshold`] with a buffer the caller reuses.
+fn sure_threshold_in(x: &[f64], bits: &mut Vec<u64>) -> f64 {
     let n = x.len();
     if n == 0 {
         return 0.0;
     }
-    let mut sx2 = sorted_abs(x);
-    for v in &mut sx2 {
-        *v *= *v;
-    }
+    sorted_abs_bits(x, bits);
+    let w_at = |i: usize| {
+        let a = f64::from_bits(bits[i]);
+        a * a
+    };
     let nf = n as f64;
     let mut cum = 0.0;
     let mut best = 0;
     let mut best_risk = f64::INFINITY;
-    for (i, &w) in sx2.iter().enumerate() {
-        let k = i + 1;
+    for i in 0..n {
+        let (k, w) = (i + 1, w_at(i));
         cum += w;
         let risk = ((nf - 2.0 * k as f64) + (cum + (n - k) as f64 * w)) / nf;
         if risk < best_risk {
@@ -96,7 +116,7 @@ pub fn sure_threshold(x: &[f64]) -> f64 {
             best = i;
         }
     }
-    sx2[best].sqrt()
+    w_at(best).sqrt()
 }
 
 /// Threshold of x under `rule`, assuming unit noise (MATLAB `thselect`).
@@ -104,6 +124,11 @@ pub fn sure_threshold(x: &[f64]) -> f64 {
 /// `heursure`: with η = (‖x‖² − n)/n and crit = (log2 n)^1.5/√n, the universal
 /// threshold √(2 ln n) when η < crit (low SNR), else min(SURE, universal).
 pub fn thselect(x: &[f64], rule: ThresholdRule) -> f64 {
+    thselect_in(x, rule, &mut Vec::new())
+}
+
+/// [`thselect`] with a buffer the caller reuses.
+pub(crate) fn thselect_in(x: &[f64], rule: ThresholdRule, bits: &mut Vec<u64>) -> f64 {
     let n = x.len();
     if n == 0 {
         return 0.0;
@@ -111,7 +136,7 @@ pub fn thselect(x: &[f64], rule: ThresholdRule) -> f64 {
     let nf = n as f64;
     let universal = (2.0 * nf.ln()).sqrt();
     match rule {
-        ThresholdRule::Rigrsure => sure_threshold(x),
+        ThresholdRule::Rigrsure => sure_threshold_in(x, bits),
         ThresholdRule::Sqtwolog => universal,
         ThresholdRule::Heursure => {
             let energy: f64 = x.iter().map(|v| v * v).sum();
@@ -120,7 +145,7 @@ pub fn thselect(x: &[f64], rule: ThresholdRule) -> f64 {
             if eta < crit {
                 universal
             } else {
-                sure_threshold(x).min(universal)
+                sure_threshold_in(x, bits).min(universal)
             }
         }
     }

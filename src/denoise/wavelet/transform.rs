@@ -133,18 +133,33 @@ fn check_input(x: &[f64], what: &str) -> Result<()> {
 /// cA[o] = Σ_j dec_lo[j]·x̃[2o + 1 − j], x̃ the symmetric extension, as
 /// PyWavelets' `downsampling_convolution` (pywt/_extensions/c/convolution.c.src).
 pub fn dwt(x: &[f64], w: &Daubechies) -> Result<(Vec<f64>, Vec<f64>)> {
+    let (mut ext, mut ca, mut cd) = (Vec::new(), Vec::new(), Vec::new());
+    dwt_into(x, w, &mut ext, (&mut ca, &mut cd))?;
+    Ok((ca, cd))
+}
+
+/// [`dwt`] into buffers the caller reuses (`ext` holds the extended signal).
+fn dwt_into(
+    x: &[f64],
+    w: &Daubechies,
+    ext: &mut Vec<f64>,
+    (ca, cd): (&mut Vec<f64>, &mut Vec<f64>),
+) -> Result<()> {
     check_input(x, "dwt")?;
     let n = x.len();
     let f = w.filter_len();
     let out_len = dwt_len(n, f);
     // Extended signal: ext[k] = x̃[k − (f − 1)] for k in 0 .. n + 2(f − 1).
     let pad = f - 1;
-    let mut ext = Vec::with_capacity(n + 2 * pad);
+    ext.clear();
+    ext.reserve(n + 2 * pad);
     ext.extend((0..pad).map(|k| x[sym_index(k as isize - pad as isize, n)]));
     ext.extend_from_slice(x);
     ext.extend((0..pad).map(|k| x[sym_index((n + k) as isize, n)]));
-    let mut ca = Vec::with_capacity(out_len);
-    let mut cd = Vec::with_capacity(out_len);
+    ca.clear();
+    cd.clear();
+    ca.reserve(out_len);
+    cd.reserve(out_len);
     for o in 0..out_len {
         // x̃[2o + 1 − j] = ext[2o + 1 − j + pad]; walk j upwards = ext downwards.
         let top = 2 * o + 1 + pad;
@@ -157,7 +172,7 @@ pub fn dwt(x: &[f64], w: &Daubechies) -> Result<(Vec<f64>, Vec<f64>)> {
         ca.push(sa);
         cd.push(sd);
     }
-    Ok((ca, cd))
+    Ok(())
 }
 
 /// One inverse DWT level: 2·len(cA) − len_f + 2 samples, as `pywt.idwt` in `symmetric` mode.
@@ -165,6 +180,13 @@ pub fn dwt(x: &[f64], w: &Daubechies) -> Result<(Vec<f64>, Vec<f64>)> {
 /// out[2p + r] = Σ_j rec[2j + r]·c[p + len_f/2 − 1 − j] (r = 0, 1), the
 /// "valid" part of the upsampled convolution (pywt `upsampling_convolution_valid_sf`).
 pub fn idwt(ca: &[f64], cd: &[f64], w: &Daubechies) -> Result<Vec<f64>> {
+    let mut out = Vec::new();
+    idwt_into(ca, cd, w, &mut out)?;
+    Ok(out)
+}
+
+/// [`idwt`] into a buffer the caller reuses.
+fn idwt_into(ca: &[f64], cd: &[f64], w: &Daubechies, out: &mut Vec<f64>) -> Result<()> {
     if ca.len() != cd.len() {
         return Err(Error::Input(format!(
             "idwt: approximation has {} coefficients, detail {}",
@@ -181,7 +203,8 @@ pub fn idwt(ca: &[f64], cd: &[f64], w: &Daubechies) -> Result<Vec<f64>> {
             w.name()
         )));
     }
-    let mut out = Vec::with_capacity(2 * (nc + 1 - half));
+    out.clear();
+    out.reserve(2 * (nc + 1 - half));
     for i in half - 1..nc {
         let (mut even, mut odd) = (0.0, 0.0);
         for j in 0..half {
@@ -193,7 +216,7 @@ pub fn idwt(ca: &[f64], cd: &[f64], w: &Daubechies) -> Result<Vec<f64>> {
         out.push(even);
         out.push(odd);
     }
-    Ok(out)
+    Ok(())
 }
 
 /// Multilevel DWT, PyWavelets order: `[cA_L, cD_L, …, cD_1]` (coarsest first).
@@ -232,4 +255,71 @@ pub fn waverec(coeffs: &[Vec<f64>], w: &Daubechies) -> Result<Vec<f64>> {
         a = idwt(&a, d, w)?;
     }
     Ok(a)
+}
+
+/// The buffers of a multilevel transform and its inverse, kept by a thread from one
+/// segment to the next so that de-noising a segment allocates only its output.
+#[derive(Debug, Default)]
+pub(crate) struct Levels {
+    ext: Vec<f64>,
+    /// The approximation being split or rebuilt, and the next one.
+    approx: [Vec<f64>; 2],
+    /// cD_1 … cD_L (finest first); only the first `level` are in use.
+    details: Vec<Vec<f64>>,
+    level: usize,
+}
+
+impl Levels {
+    /// [`wavedec`] of `x` into these buffers, the same operations in the same order.
+    pub(crate) fn decompose(&mut self, x: &[f64], w: &Daubechies, level: usize) -> Result<()> {
+        check_input(x, "wavedec")?;
+        if self.details.len() < level {
+            self.details.resize_with(level, Vec::new);
+        }
+        self.level = level;
+        self.approx[0].clear();
+        self.approx[0].extend_from_slice(x);
+        for k in 0..level {
+            let [a, next] = &mut self.approx;
+            dwt_into(a, w, &mut self.ext, (next, &mut self.details[k]))?;
+            self.approx.swap(0, 1);
+        }
+        Ok(())
+    }
+
+    /// The number of coefficients of the decomposition (cA_L and every cD_k).
+    pub(crate) fn total(&self) -> usize {
+        self.approx[0].len()
+            + self.details[..self.level]
+                .iter()
+                .map(Vec::len)
+                .sum::<usize>()
+    }
+
+    /// cD_k for k = 1 (finest) … L.
+    pub(crate) fn detail_mut(&mut self, k: usize) -> &mut Vec<f64> {
+        &mut self.details[k - 1]
+    }
+
+    /// [`waverec`] of the decomposition held, its first `len` samples into `out`.
+    pub(crate) fn reconstruct(
+        &mut self,
+        w: &Daubechies,
+        len: usize,
+        out: &mut Vec<f64>,
+    ) -> Result<()> {
+        for k in (1..=self.level).rev() {
+            let [a, next] = &mut self.approx;
+            let d = &self.details[k - 1];
+            if a.len() == d.len() + 1 {
+                a.pop();
+            }
+            idwt_into(a, d, w, next)?;
+            self.approx.swap(0, 1);
+        }
+        let a = &self.approx[0];
+        out.clear();
+        out.extend_from_slice(&a[..len.min(a.len())]);
+        Ok(())
+    }
 }
