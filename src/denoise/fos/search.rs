@@ -101,9 +101,16 @@ pub(crate) struct PairEval {
 pub(crate) struct Scratch {
     /// Spare K-vectors (residuals, columns, the Q scan).
     bufs: Vec<Vec<f64>>,
-    /// The per-search cross-product slots, emptied between searches.
+    /// The per-search cross-product slots, every one empty between searches.
     cross: Vec<Option<Box<[f64]>>>,
+    /// The slots a search filled (so emptying them touches those only).
+    cross_used: Vec<usize>,
+    /// Cross-product buffers of earlier searches, for the next ones to fill.
+    cross_spare: Vec<Box<[f64]>>,
 }
+
+/// Spare cross-product buffers a thread keeps (a search fills a few dozen at most).
+const CROSS_SPARE_MAX: usize = 64;
 
 impl Scratch {
     /// A buffer holding a copy of `src`.
@@ -133,6 +140,8 @@ pub(crate) struct Search<'a> {
     /// function f at index 2f + sin: pure in f, and iterative passes re-add the
     /// same few functions many times.
     cross: Vec<Option<Box<[f64]>>>,
+    /// The slots of `cross` this search filled.
+    cross_used: Vec<usize>,
     /// The same columns shared by every segment of this length and rate, for
     /// the first candidates (the band, where the picks are); slot 2f + sin.
     shared: &'a SharedCross,
@@ -158,8 +167,15 @@ impl Drop for Search<'_> {
         }
         sc.bufs.push(std::mem::take(&mut self.qbuf));
         let mut cross = std::mem::take(&mut self.cross);
-        cross.clear();
+        for key in self.cross_used.drain(..) {
+            if let Some(b) = cross[key].take()
+                && sc.cross_spare.len() < CROSS_SPARE_MAX
+            {
+                sc.cross_spare.push(b);
+            }
+        }
         sc.cross = cross;
+        sc.cross_used = std::mem::take(&mut self.cross_used);
     }
 }
 
@@ -263,7 +279,13 @@ impl<'a> Search<'a> {
         qbuf.resize(cands.len(), 0.0);
         let cc_c = scratch.copy_of(ycos);
         let mut cross = std::mem::take(&mut scratch.cross);
-        cross.resize(2 * cands.len(), None);
+        // Every slot is empty between searches: only another candidate count lays
+        // them out again.
+        if cross.len() != 2 * cands.len() {
+            cross.clear();
+            cross.resize(2 * cands.len(), None);
+        }
+        let cross_used = std::mem::take(&mut scratch.cross_used);
         Search {
             t,
             p2c: &prior.dd_c,
@@ -278,6 +300,7 @@ impl<'a> Search<'a> {
             },
             saved: None,
             cross,
+            cross_used,
             shared,
             scratch,
             qbuf,
@@ -422,10 +445,14 @@ impl<'a> Search<'a> {
             return;
         }
         if self.cross[key].is_none() {
-            let mut x = vec![0.0; 2 * k];
+            // Every value is written below, so a spare buffer needs no zeroing.
+            let mut x = (self.scratch.cross_spare.pop())
+                .filter(|b| b.len() == 2 * k)
+                .unwrap_or_else(|| vec![0.0; 2 * k].into_boxed_slice());
             let (xc, xs) = x.split_at_mut(k);
             self.cross_into(f, f_sin, xc, xs);
-            self.cross[key] = Some(x.into_boxed_slice());
+            self.cross[key] = Some(x);
+            self.cross_used.push(key);
         }
     }
 
