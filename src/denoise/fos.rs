@@ -386,7 +386,7 @@ fn dots(r: &[f64], rows: &[&[f64]], len: usize) -> Vec<f64> {
     const B: usize = 8;
     let mut out = vec![0.0; rows.len()];
     for (blk, o) in rows.chunks(B).zip(out.chunks_mut(B)) {
-        dots_block(&r[..len], blk, len, o);
+        dots_block(r, blk, len, o);
     }
     out
 }
@@ -395,18 +395,18 @@ simd_fn! {
     /// [`dots`] for up to eight rows.
     fn dots_block(r: &[f64], blk: &[&[f64]], len: usize, out: &mut [f64]) {
         let mut acc = [0.0f64; 8];
-        if blk.len() == 8 {
-            let rs: [&[f64]; 8] = std::array::from_fn(|c| &blk[c][..len]);
-            for (i, &ri) in r.iter().enumerate() {
-                for (a, row) in acc.iter_mut().zip(&rs) {
-                    *a += ri * row[i];
-                }
-            }
-        } else {
-            for (a, row) in acc.iter_mut().zip(blk) {
-                for (ri, p) in r.iter().zip(&row[..len]) {
-                    *a += ri * p;
-                }
+        // A short block repeats its first row in the spare lanes, whose sums are
+        // dropped: one row summed alone is one chain of dependent additions, and
+        // the 5-row tail of a 13-member model cost more than the 8-row block.
+        let [p0, p1, p2, p3, p4, p5, p6, p7]: [&[f64]; 8] =
+            std::array::from_fn(|c| &blk[if c < blk.len() { c } else { 0 }][..len]);
+        // One zip over all nine slices: indexing eight slices kept in an array
+        // reloaded each length for its bounds check and kept the loop scalar.
+        let rows = r[..len].iter().zip(p0).zip(p1).zip(p2).zip(p3);
+        let rows = rows.zip(p4).zip(p5).zip(p6).zip(p7);
+        for ((((((((&ri, a), b), c), d), e), f), g), h) in rows {
+            for (acc, &p) in acc.iter_mut().zip(&[*a, *b, *c, *d, *e, *f, *g, *h]) {
+                *acc += ri * p;
             }
         }
         let n = out.len();
@@ -418,7 +418,20 @@ simd_fn! {
     /// `resid(n) −= Σ_m a_m p_m(n)`, members subtracted in order per sample.
     fn subtract_model(resid: &mut [f64], rows: &[&[f64]], a: &[f64]) {
         let n = resid.len();
-        for (row, am) in rows.iter().zip(a) {
+        // Four members per walk over the residual (same subtractions in the same
+        // order per sample), so it is loaded and stored once per four rows.
+        let mut quads = rows.chunks_exact(4).zip(a.chunks_exact(4));
+        for (p, am) in &mut quads {
+            let (p0, p1, p2, p3) = (&p[0][..n], &p[1][..n], &p[2][..n], &p[3][..n]);
+            for ((((r, q0), q1), q2), q3) in resid.iter_mut().zip(p0).zip(p1).zip(p2).zip(p3) {
+                *r -= am[0] * q0;
+                *r -= am[1] * q1;
+                *r -= am[2] * q2;
+                *r -= am[3] * q3;
+            }
+        }
+        let done = rows.len() - rows.len() % 4;
+        for (row, am) in rows[done..].iter().zip(&a[done..]) {
             for (r, p) in resid.iter_mut().zip(&row[..n]) {
                 *r -= am * p;
             }
@@ -450,8 +463,25 @@ fn synthesize(out: &mut [f64], ac: f64, as_: f64, rows: [Option<&[f64]>; 2], k: 
             &ts
         }
     };
-    for ((o, c), s) in out.iter_mut().zip(&c[..n]).zip(&s[..n]) {
-        *o += ac * c + as_ * s;
+    add_pair_rows(out, ac, &c[..n], as_, &s[..n]);
+}
+
+simd_fn! {
+    /// `out(n) += a_c c(n) + a_s s(n)`.
+    fn add_pair_rows(out: &mut [f64], ac: f64, c: &[f64], as_: f64, s: &[f64]) {
+        for ((o, c), s) in out.iter_mut().zip(c).zip(s) {
+            *o += ac * c + as_ * s;
+        }
+    }
+}
+
+simd_fn! {
+    /// `v(i) /= d` for every element: one correctly rounded division each, as a
+    /// scalar loop gives, on whole vectors (the divider was the fit's bottleneck).
+    fn divide_all(v: &mut [f64], d: f64) {
+        for x in v.iter_mut() {
+            *x /= d;
+        }
     }
 }
 
@@ -559,11 +589,11 @@ impl Fos {
         let grid = self.grid(n, fs_hz, &t);
         let nf = n as f64;
         sc.ycos.clear();
-        sc.ycos
-            .extend(grid.cands.iter().map(|c| sc.spec[c.k].re / nf));
+        sc.ycos.extend(grid.cands.iter().map(|c| sc.spec[c.k].re));
+        divide_all(&mut sc.ycos, nf);
         sc.ysin.clear();
-        sc.ysin
-            .extend(grid.cands.iter().map(|c| -sc.spec[c.k].im / nf));
+        sc.ysin.extend(grid.cands.iter().map(|c| -sc.spec[c.k].im));
+        divide_all(&mut sc.ysin, nf);
         let n_cands = grid.cands.iter().filter(|c| c.selectable).count();
         let floor = self.params.collinearity_floor;
         let corr = (&sc.ycos[..], &sc.ysin[..]);
@@ -704,7 +734,8 @@ impl Spectrum {
     fn of(y: &[f64], scale: f64, t: &Tables, sc: &mut FitScratch) -> Result<Spectrum> {
         let n = y.len();
         // The FFT uses its input as scratch, so the scaled segment is kept apart.
-        let ys: Vec<f64> = y.iter().map(|v| v / scale).collect();
+        let mut ys = y.to_vec();
+        divide_all(&mut ys, scale);
         let buf = &mut sc.fft_in;
         buf.clear();
         buf.extend_from_slice(&ys);
@@ -834,6 +865,27 @@ mod tests {
         // Filled from the top: the band's rows, where the picks are, are not kept.
         let got = format!("{:?}", full.fit(&segment(1125, 1), 75.0).unwrap());
         assert_eq!(got, warm_out[0]);
+    }
+
+    /// Each row's dot product is the plain loop's, summed in sample order from
+    /// 0.0, to the bit, whatever the number of rows (full blocks and tails).
+    #[test]
+    fn dots_are_each_rows_plain_sum() {
+        let len = 37;
+        let r = segment(len + 3, 7);
+        let data: Vec<Vec<f64>> = (0..19).map(|m| segment(len, 100 + m)).collect();
+        for m in 0..=data.len() {
+            let rows: Vec<&[f64]> = data[..m].iter().map(Vec::as_slice).collect();
+            let got = dots(&r, &rows, len);
+            for (row, g) in rows.iter().zip(&got) {
+                let mut want = 0.0;
+                for (a, b) in r.iter().zip(&row[..len]) {
+                    want += a * b;
+                }
+                assert_eq!(g.to_bits(), want.to_bits(), "{m} rows");
+            }
+            assert_eq!(got.len(), m);
+        }
     }
 
     #[test]

@@ -130,6 +130,11 @@ pub(crate) struct Search<'a> {
     /// mean(cos²), mean(sin²) of every candidate: the grid's, never changed.
     p2c: &'a [f64],
     p2s: &'a [f64],
+    /// Candidates never selectable ([`Prior`]'s list).
+    hidden: &'a [usize],
+    /// `qbuf` holds every candidate's Q for the current model, computed in the
+    /// pass that added the last member ([`Search::add_pair_then_scan`]).
+    scan_ready: bool,
     floor: f64,
     resid: Resid,
     /// Residuals saved when the model had `.0` members, restored by [`Search::truncate`]:
@@ -214,6 +219,8 @@ pub(crate) struct Prior {
     dd_c: Vec<f64>,
     dd_s: Vec<f64>,
     cs: Vec<f64>,
+    /// The candidates that may never be selected (the constant fitted first).
+    hidden: Vec<usize>,
 }
 
 impl Prior {
@@ -224,6 +231,10 @@ impl Prior {
             dd_c: Vec::with_capacity(cands.len()),
             dd_s: Vec::with_capacity(cands.len()),
             cs: Vec::with_capacity(cands.len()),
+            hidden: (cands.iter().enumerate())
+                .filter(|(_, c)| !c.selectable)
+                .map(|(i, _)| i)
+                .collect(),
         };
         for c in cands {
             let two_k = wrap(2 * c.k as isize, l);
@@ -290,6 +301,8 @@ impl<'a> Search<'a> {
             t,
             p2c: &prior.dd_c,
             p2s: &prior.dd_s,
+            hidden: &prior.hidden,
+            scan_ready: false,
             floor,
             resid: Resid {
                 dd_c,
@@ -380,11 +393,23 @@ impl<'a> Search<'a> {
 
     /// Add candidate `i` as a pair: cos first, then sin orthogonalised after it.
     pub fn add_pair(&mut self, i: usize, e: PairEval) -> Group {
+        self.add_pair_scanning(i, e, false)
+    }
+
+    /// [`Search::add_pair`] when the next step is [`Search::best`]: the pass that
+    /// updates the residuals for the pair's last function also computes every
+    /// candidate's Q, instead of a second pass reading them all back.
+    fn add_pair_then_scan(&mut self, i: usize, e: PairEval) -> Group {
+        self.add_pair_scanning(i, e, true)
+    }
+
+    /// Add a pair, scanning after its last function when `scan`.
+    fn add_pair_scanning(&mut self, i: usize, e: PairEval, scan: bool) -> Group {
         if e.use_cos {
-            self.add_member(i, false);
+            self.add_member(i, false, scan && !e.use_sin);
         }
         if e.use_sin {
-            self.add_member(i, true);
+            self.add_member(i, true, scan);
         }
         Group {
             cand: i,
@@ -475,7 +500,7 @@ impl<'a> Search<'a> {
     }
 
     /// Append one function (eqs. 10, 11, 16) and update the residuals.
-    fn add_member(&mut self, f: usize, f_sin: bool) {
+    fn add_member(&mut self, f: usize, f_sin: bool, scan: bool) {
         let k = self.cands.len();
         let d = if f_sin {
             self.resid.dd_s[f]
@@ -502,7 +527,16 @@ impl<'a> Search<'a> {
             &self.members,
             (&mut colc, &mut cols),
         );
-        update_resid(&mut self.resid, &colc, &cols, d, c);
+        if scan {
+            let mut q = std::mem::take(&mut self.qbuf);
+            q.resize(k, 0.0);
+            let prior = (self.p2c, self.p2s, self.floor);
+            update_resid_scan(&mut self.resid, (&colc, &cols), (d, c), prior, &mut q);
+            self.qbuf = q;
+        } else {
+            update_resid(&mut self.resid, &colc, &cols, d, c);
+        }
+        self.scan_ready = scan;
         self.members.push(Member {
             cand: f,
             sin: f_sin,
@@ -525,6 +559,7 @@ impl<'a> Search<'a> {
     /// Drop every function from index `p` on, restoring the residuals; `p`
     /// must be the checkpoint (the only point iterative passes rewind to).
     pub fn truncate(&mut self, p: usize) {
+        self.scan_ready = false;
         if p >= self.members.len() {
             return;
         }
@@ -661,15 +696,15 @@ impl Search<'_> {
     /// Best selectable candidate not in `taken`; ties go to the lowest index.
     fn best(&mut self, taken: &[bool]) -> Option<(usize, PairEval)> {
         let mut q = std::mem::take(&mut self.qbuf);
-        pair_q_all(&self.resid, self.p2c, self.p2s, self.floor, &mut q);
-        for (qi, (c, &t)) in q.iter_mut().zip(self.cands.iter().zip(taken)) {
-            if t || !c.selectable {
-                *qi = f64::NEG_INFINITY;
-            }
+        if !std::mem::take(&mut self.scan_ready) {
+            pair_q_all(&self.resid, self.p2c, self.p2s, self.floor, &mut q);
+        }
+        for &i in self.hidden {
+            q[i] = f64::NEG_INFINITY;
         }
         // Q is finite or −∞, so the first index holding the maximum is the
         // candidate a strict `>` scan keeps: ties still go to the lowest index.
-        let top = max_of(&q);
+        let top = mask_max(&mut q, taken);
         let best = (top > f64::NEG_INFINITY)
             .then(|| q.iter().position(|&v| v == top))
             .flatten();
@@ -763,7 +798,12 @@ impl Search<'_> {
             if e.q < cfg.accept_q {
                 return Stop::Acceptance;
             }
-            groups.push(self.add_pair(i, e));
+            // Scan in the same pass unless the term cap stops the search next.
+            groups.push(if groups.len() + 1 - fixed < cfg.max_terms {
+                self.add_pair_then_scan(i, e)
+            } else {
+                self.add_pair(i, e)
+            });
             taken[i] = true;
         }
     }
@@ -790,9 +830,11 @@ impl Search<'_> {
             // Re-add the others with their member sets (reordering keeps the
             // span); a pair that became numerically dependent leaves.
             let mut kept = Vec::with_capacity(groups.len());
-            for g in groups.drain(fixed..) {
+            let last = groups.len().saturating_sub(1);
+            for (j, g) in groups.drain(fixed..).enumerate() {
                 if let Some(e) = self.eval_fixed(g.cand, g.use_cos, g.use_sin) {
-                    kept.push(self.add_pair(g.cand, e));
+                    // The replacement scan follows the last re-added pair.
+                    kept.push(self.add_pair_scanning(g.cand, e, fixed + j == last));
                 } else {
                     taken[g.cand] = false;
                     it.dropped += 1;
@@ -899,16 +941,25 @@ struct Iterative {
 }
 
 simd_fn! {
-    /// Largest value (−∞ for none); max is exact, so the lane order does not matter.
-    fn max_of(q: &[f64]) -> f64 {
+    /// Set `q[i]` to −∞ where `taken[i]`, and return the largest value left (−∞
+    /// for none). One branch-free pass: a branch per candidate had cost as
+    /// much as the scan itself. Max is exact, so the lane order does not matter.
+    fn mask_max(q: &mut [f64], taken: &[bool]) -> f64 {
+        let taken = &taken[..q.len()];
         let mut acc = [f64::NEG_INFINITY; 8];
-        let mut chunks = q.chunks_exact(8);
-        for c in &mut chunks {
-            for (a, &v) in acc.iter_mut().zip(c) {
-                *a = if v > *a { v } else { *a };
+        let mut chunks = q.chunks_exact_mut(8);
+        let mut flags = taken.chunks_exact(8);
+        for (c, t) in (&mut chunks).zip(&mut flags) {
+            for ((a, v), &t) in acc.iter_mut().zip(c).zip(t) {
+                *v = if t { f64::NEG_INFINITY } else { *v };
+                *a = if *v > *a { *v } else { *a };
             }
         }
-        let tail = chunks.remainder().iter().fold(f64::NEG_INFINITY, |a, &v| if v > a { v } else { a });
+        for (v, &t) in chunks.into_remainder().iter_mut().zip(flags.remainder()) {
+            *v = if t { f64::NEG_INFINITY } else { *v };
+        }
+        let q = &*q;
+        let tail = q[q.len() - q.len() % 8..].iter().fold(f64::NEG_INFINITY, |a, &v| if v > a { v } else { a });
         acc.iter().fold(tail, |a, &v| if v > a { v } else { a })
     }
 }
@@ -1008,6 +1059,53 @@ simd_fn! {
 }
 
 simd_fn! {
+    /// [`update_resid`] and then [`pair_q_all`] on the updated values, in one
+    /// pass: per candidate the same operations in the same order, so the same
+    /// bits as the two passes, without reading the five residuals back.
+    fn update_resid_scan(
+        r: &mut Resid,
+        col: (&[f64], &[f64]),
+        dc: (f64, f64),
+        prior: (&[f64], &[f64], f64),
+        q: &mut [f64],
+    ) {
+        let ((colc, cols), (d, c), (p2c, p2s, floor)) = (col, dc, prior);
+        let k = q.len();
+        let inv = 1.0 / d;
+        let (colc, cols, p2c, p2s) = (&colc[..k], &cols[..k], &p2c[..k], &p2s[..k]);
+        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
+        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
+        for i in 0..k {
+            let (fc, fs) = (colc[i] * inv, cols[i]);
+            let dc = dd_c[i] - fc * colc[i];
+            let cc = cc_c[i] - fc * c;
+            let dds = dd_s[i] - fs * fs * inv;
+            let ccs = cc_s[i] - fs * c * inv;
+            let csi = cs[i] - fs * fc;
+            (dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]) = (dc, cc, dds, ccs, csi);
+            q[i] = pair_q(dc, cc, dds, ccs, csi, p2c[i], p2s[i], floor);
+        }
+    }
+}
+
+/// One candidate's Q in [`pair_q_all`] from its residual quantities.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn pair_q(dc: f64, cc: f64, dds: f64, ccs: f64, cs: f64, p2c: f64, p2s: f64, floor: f64) -> f64 {
+    // `&` rather than `&&`: no short-circuit branch, so the loop vectorizes.
+    let use_cos = (p2c > 0.0) & (dc > 0.0) & (dc >= floor * p2c);
+    let qc = cc * cc / dc;
+    let a = cs / dc;
+    let dss = if use_cos { dds - a * cs } else { dds };
+    let css = if use_cos { ccs - a * cc } else { ccs };
+    let use_sin = (p2s > 0.0) & (dss > 0.0) & (dss >= floor * p2s);
+    let qs = css * css / dss;
+    let with_sin = if use_cos { qc + qs } else { qs };
+    let without = if use_cos { qc } else { f64::NEG_INFINITY };
+    if use_sin { with_sin } else { without }
+}
+
+simd_fn! {
     /// [`Search::eval`]'s Q for every candidate at once, −∞ where neither function
     /// is usable: branch-free, so the divisions vectorize, with the same operations
     /// per candidate (hence the same bits). A candidate without sin has p2s = 0,
@@ -1023,18 +1121,7 @@ simd_fn! {
         );
         let (p2c, p2s) = (&p2c[..k], &p2s[..k]);
         for i in 0..k {
-            let (dc, cc) = (ddc[i], ccc[i]);
-            // `&` rather than `&&`: no short-circuit branch, so the loop vectorizes.
-            let use_cos = (p2c[i] > 0.0) & (dc > 0.0) & (dc >= floor * p2c[i]);
-            let qc = cc * cc / dc;
-            let a = cs[i] / dc;
-            let dss = if use_cos { dds[i] - a * cs[i] } else { dds[i] };
-            let css = if use_cos { ccs[i] - a * cc } else { ccs[i] };
-            let use_sin = (p2s[i] > 0.0) & (dss > 0.0) & (dss >= floor * p2s[i]);
-            let qs = css * css / dss;
-            let with_sin = if use_cos { qc + qs } else { qs };
-            let without = if use_cos { qc } else { f64::NEG_INFINITY };
-            q[i] = if use_sin { with_sin } else { without };
+            q[i] = pair_q(ddc[i], ccc[i], dds[i], ccs[i], cs[i], p2c[i], p2s[i], floor);
         }
     }
 }
@@ -1083,9 +1170,15 @@ mod tests {
         );
         let mut taken = vec![false; s.cands.len()];
         taken[0] = true;
-        for _ in 0..6 {
+        for step in 0..6 {
             let mut q = vec![0.0; s.cands.len()];
             pair_q_all(&s.resid, s.p2c, s.p2s, s.floor, &mut q);
+            // The scan fused into the last residual update gives the same bits.
+            assert_eq!(s.scan_ready, step % 2 == 0 && step > 0);
+            if s.scan_ready {
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&s.qbuf), bits(&q), "fused scan at step {step}");
+            }
             let mut want: Option<(usize, f64)> = None;
             for (i, &qi) in q.iter().enumerate() {
                 match s.eval(i) {
@@ -1100,8 +1193,29 @@ mod tests {
             }
             let (i, e) = s.best(&taken).expect("a usable candidate");
             assert_eq!(Some(i), want.map(|w| w.0));
-            s.add_pair(i, e);
+            if step % 2 == 1 {
+                s.add_pair_then_scan(i, e);
+            } else {
+                s.add_pair(i, e);
+            }
             taken[i] = true;
+        }
+    }
+
+    proptest::proptest! {
+        /// The fused mask-and-max gives what masking and then a strict-`>` scan give,
+        /// for any length (lane tails included) and any mix of −∞ and taken flags.
+        #[test]
+        fn mask_max_is_masking_then_a_scalar_max(
+            v in proptest::collection::vec((-1e3f64..1e3, 0u8..4), 0..40)
+        ) {
+            let mut q: Vec<f64> = v.iter().map(|&(x, f)| if f == 3 { f64::NEG_INFINITY } else { x }).collect();
+            let taken: Vec<bool> = v.iter().map(|&(_, f)| f == 0).collect();
+            let want_q: Vec<f64> = q.iter().zip(&taken).map(|(&x, &t)| if t { f64::NEG_INFINITY } else { x }).collect();
+            let want = want_q.iter().fold(f64::NEG_INFINITY, |a, &x| if x > a { x } else { a });
+            let top = mask_max(&mut q, &taken);
+            proptest::prop_assert_eq!(top.to_bits(), want.to_bits());
+            proptest::prop_assert_eq!(q.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), want_q.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
         }
     }
 }
