@@ -443,6 +443,14 @@ simd_fn! {
 /// members where the model has them and the tables otherwise.
 fn synthesize(out: &mut [f64], ac: f64, as_: f64, rows: [Option<&[f64]>; 2], k: usize, t: &Tables) {
     let n = out.len();
+    if k == 0
+        && let [Some(c), None] = rows
+    {
+        // The constant: every sample of its sin row would be the table's sin[0],
+        // so a_s·sin[0] is one product, the one each sample would have formed.
+        add_row_const(out, ac, &c[..n], as_ * t.sin[0]);
+        return;
+    }
     let sample = |tab: &[f64]| {
         let mut v = vec![0.0; n];
         for_grid(k, t.l, n, |i, j| v[i] = tab[j]);
@@ -471,6 +479,15 @@ simd_fn! {
     fn add_pair_rows(out: &mut [f64], ac: f64, c: &[f64], as_: f64, s: &[f64]) {
         for ((o, c), s) in out.iter_mut().zip(c).zip(s) {
             *o += ac * c + as_ * s;
+        }
+    }
+}
+
+simd_fn! {
+    /// `out(n) += a_c c(n) + z`.
+    fn add_row_const(out: &mut [f64], ac: f64, c: &[f64], z: f64) {
+        for (o, c) in out.iter_mut().zip(c) {
+            *o += ac * c + z;
         }
     }
 }

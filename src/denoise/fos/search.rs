@@ -132,8 +132,8 @@ pub(crate) struct Search<'a> {
     p2s: &'a [f64],
     /// Candidates never selectable ([`Prior`]'s list).
     hidden: &'a [usize],
-    /// `qbuf` holds every candidate's Q for the current model, computed in the
-    /// pass that added the last member ([`Search::add_pair_then_scan`]).
+    /// `qbuf` holds every candidate's Q for the current model (−∞ where taken),
+    /// computed in the pass that added the last member ([`Search::add_pair_then_scan`]).
     scan_ready: bool,
     floor: f64,
     resid: Resid,
@@ -393,20 +393,21 @@ impl<'a> Search<'a> {
 
     /// Add candidate `i` as a pair: cos first, then sin orthogonalised after it.
     pub fn add_pair(&mut self, i: usize, e: PairEval) -> Group {
-        self.add_pair_scanning(i, e, false)
+        self.add_pair_scanning(i, e, None)
     }
 
     /// [`Search::add_pair`] when the next step is [`Search::best`]: the pass that
     /// updates the residuals for the pair's last function also computes every
-    /// candidate's Q, instead of a second pass reading them all back.
-    fn add_pair_then_scan(&mut self, i: usize, e: PairEval) -> Group {
-        self.add_pair_scanning(i, e, true)
+    /// candidate's Q, instead of a second pass reading them all back. `taken`
+    /// must already be the flags the next [`Search::best`] is given.
+    fn add_pair_then_scan(&mut self, i: usize, e: PairEval, taken: &[bool]) -> Group {
+        self.add_pair_scanning(i, e, Some(taken))
     }
 
-    /// Add a pair, scanning after its last function when `scan`.
-    fn add_pair_scanning(&mut self, i: usize, e: PairEval, scan: bool) -> Group {
+    /// Add a pair, scanning with these taken flags after its last function when `scan`.
+    fn add_pair_scanning(&mut self, i: usize, e: PairEval, scan: Option<&[bool]>) -> Group {
         if e.use_cos {
-            self.add_member(i, false, scan && !e.use_sin);
+            self.add_member(i, false, scan.filter(|_| !e.use_sin));
         }
         if e.use_sin {
             self.add_member(i, true, scan);
@@ -500,7 +501,7 @@ impl<'a> Search<'a> {
     }
 
     /// Append one function (eqs. 10, 11, 16) and update the residuals.
-    fn add_member(&mut self, f: usize, f_sin: bool, scan: bool) {
+    fn add_member(&mut self, f: usize, f_sin: bool, scan: Option<&[bool]>) {
         let k = self.cands.len();
         let d = if f_sin {
             self.resid.dd_s[f]
@@ -527,16 +528,22 @@ impl<'a> Search<'a> {
             &self.members,
             (&mut colc, &mut cols),
         );
-        if scan {
+        if let Some(taken) = scan {
             let mut q = std::mem::take(&mut self.qbuf);
             q.resize(k, 0.0);
             let prior = (self.p2c, self.p2s, self.floor);
-            update_resid_scan(&mut self.resid, (&colc, &cols), (d, c), prior, &mut q);
+            update_resid_scan(
+                &mut self.resid,
+                (&colc, &cols),
+                (d, c),
+                prior,
+                (taken, &mut q),
+            );
             self.qbuf = q;
         } else {
             update_resid(&mut self.resid, &colc, &cols, d, c);
         }
-        self.scan_ready = scan;
+        self.scan_ready = scan.is_some();
         self.members.push(Member {
             cand: f,
             sin: f_sin,
@@ -696,7 +703,8 @@ impl Search<'_> {
     /// Best selectable candidate not in `taken`; ties go to the lowest index.
     fn best(&mut self, taken: &[bool]) -> Option<(usize, PairEval)> {
         let mut q = std::mem::take(&mut self.qbuf);
-        if !std::mem::take(&mut self.scan_ready) {
+        let fused = std::mem::take(&mut self.scan_ready);
+        if !fused {
             pair_q_all(&self.resid, self.p2c, self.p2s, self.floor, &mut q);
         }
         for &i in self.hidden {
@@ -704,7 +712,11 @@ impl Search<'_> {
         }
         // Q is finite or −∞, so the first index holding the maximum is the
         // candidate a strict `>` scan keeps: ties still go to the lowest index.
-        let top = mask_max(&mut q, taken);
+        let top = if fused {
+            max_of(&q)
+        } else {
+            mask_max(&mut q, taken)
+        };
         let best = (top > f64::NEG_INFINITY)
             .then(|| q.iter().position(|&v| v == top))
             .flatten();
@@ -798,13 +810,13 @@ impl Search<'_> {
             if e.q < cfg.accept_q {
                 return Stop::Acceptance;
             }
+            taken[i] = true;
             // Scan in the same pass unless the term cap stops the search next.
             groups.push(if groups.len() + 1 - fixed < cfg.max_terms {
-                self.add_pair_then_scan(i, e)
+                self.add_pair_then_scan(i, e, taken)
             } else {
                 self.add_pair(i, e)
             });
-            taken[i] = true;
         }
     }
 
@@ -826,6 +838,9 @@ impl Search<'_> {
                 break;
             }
             let out = groups.remove(fixed);
+            // Released before the others are re-added: the scan fused into the
+            // last re-add is the replacement's, which may pick `out` again.
+            taken[out.cand] = false;
             self.truncate(it.start);
             // Re-add the others with their member sets (reordering keeps the
             // span); a pair that became numerically dependent leaves.
@@ -834,7 +849,8 @@ impl Search<'_> {
             for (j, g) in groups.drain(fixed..).enumerate() {
                 if let Some(e) = self.eval_fixed(g.cand, g.use_cos, g.use_sin) {
                     // The replacement scan follows the last re-added pair.
-                    kept.push(self.add_pair_scanning(g.cand, e, fixed + j == last));
+                    let scan = (fixed + j == last).then_some(&*taken);
+                    kept.push(self.add_pair_scanning(g.cand, e, scan));
                 } else {
                     taken[g.cand] = false;
                     it.dropped += 1;
@@ -842,7 +858,6 @@ impl Search<'_> {
                 }
             }
             groups.extend(kept);
-            taken[out.cand] = false;
             if let Some((i, e)) = self.replacement(cfg, &out, taken, it, &mut changed) {
                 groups.push(self.add_pair(i, e));
                 taken[i] = true;
@@ -891,42 +906,27 @@ impl Search<'_> {
 /// The columns D(m, r) of a new member r for every candidate m (eq. 10):
 /// D(m, r) = mean(p_m p_r) − Σ_{i<r} α_{ri} D(m, i), from the raw products `x`.
 /// Per element the members are subtracted in order, as the rounding of main
-/// expects: the first pass reads `x` (no copy first), then four members per pass.
+/// expects, up to four per pass over the column; the first pass reads `x`
+/// (no copy first).
 fn new_columns(
     (xc, xs): (&[f64], &[f64]),
     alpha: &[f64],
     m: &[Member],
     (colc, cols): (&mut [f64], &mut [f64]),
 ) {
-    let first = match alpha.len() {
-        0 => {
-            colc.copy_from_slice(xc);
-            cols.copy_from_slice(xs);
-            0
-        }
-        1..4 => {
-            sub_scaled_from((colc, cols), (xc, xs), alpha[0], (&m[0].colc, &m[0].cols));
-            1
-        }
-        _ => {
-            let a = [alpha[0], alpha[1], alpha[2], alpha[3]];
-            let yc = std::array::from_fn(|j| &m[j].colc[..]);
-            let ys = std::array::from_fn(|j| &m[j].cols[..]);
-            sub_scaled4_from((colc, cols), (xc, xs), a, yc, ys);
-            4
-        }
-    };
-    let quads = (alpha.len() - first) / 4;
-    for q in 0..quads {
-        let q = first + 4 * q;
-        let (a, mems) = (&alpha[q..q + 4], &m[q..q + 4]);
-        let a = [a[0], a[1], a[2], a[3]];
-        let yc = std::array::from_fn(|j| &mems[j].colc[..]);
-        let ys = std::array::from_fn(|j| &mems[j].cols[..]);
-        sub_scaled4(colc, cols, a, yc, ys);
+    if alpha.is_empty() {
+        colc.copy_from_slice(xc);
+        cols.copy_from_slice(xs);
+        return;
     }
-    for (a, mem) in alpha.iter().zip(m).skip(first + 4 * quads) {
-        sub_scaled(colc, cols, *a, &mem.colc, &mem.cols);
+    for (g, a) in alpha.chunks(4).enumerate() {
+        let q = 4 * g;
+        let last = q + a.len() - 1;
+        let yc: [&[f64]; 4] = std::array::from_fn(|j| &m[(q + j).min(last)].colc[..]);
+        let ys: [&[f64]; 4] = std::array::from_fn(|j| &m[(q + j).min(last)].cols[..]);
+        let src = (g == 0).then_some((xc, xs));
+        let y = (&yc[..a.len()], &ys[..a.len()]);
+        sub_members(colc, cols, src, a, y);
     }
 }
 
@@ -938,6 +938,21 @@ struct Iterative {
     start: usize,
     replacements: usize,
     dropped: usize,
+}
+
+simd_fn! {
+    /// Largest value (−∞ for none); max is exact, so the lane order does not matter.
+    fn max_of(q: &[f64]) -> f64 {
+        let mut acc = [f64::NEG_INFINITY; 8];
+        let mut chunks = q.chunks_exact(8);
+        for c in &mut chunks {
+            for (a, &v) in acc.iter_mut().zip(c) {
+                *a = if v > *a { v } else { *a };
+            }
+        }
+        let tail = chunks.remainder().iter().fold(f64::NEG_INFINITY, |a, &v| if v > a { v } else { a });
+        acc.iter().fold(tail, |a, &v| if v > a { v } else { a })
+    }
 }
 
 simd_fn! {
@@ -965,75 +980,65 @@ simd_fn! {
 }
 
 simd_fn! {
-    /// `xc −= a·yc`, `xs −= a·ys` elementwise (one step of eq. 10 for a cos and a sin column).
-    fn sub_scaled(xc: &mut [f64], xs: &mut [f64], a: f64, yc: &[f64], ys: &[f64]) {
-        let k = xc.len();
-        let (xs, yc, ys) = (&mut xs[..k], &yc[..k], &ys[..k]);
-        for m in 0..k {
-            xc[m] -= a * yc[m];
-            xs[m] -= a * ys[m];
-        }
-    }
-}
-
-simd_fn! {
-    /// `dst = src − a·y` for a cos and a sin column: [`sub_scaled`] on a copy of `src`.
-    fn sub_scaled_from(
-        dst: (&mut [f64], &mut [f64]),
-        src: (&[f64], &[f64]),
-        a: f64,
-        y: (&[f64], &[f64]),
+    /// `xc −= a_j·yc_j`, `xs −= a_j·ys_j` for the (up to four) members j in order
+    /// (steps of eq. 10 for a cos and a sin column), starting from `src` if given
+    /// and from `xc`, `xs` otherwise: per element the subtractions of one-member
+    /// passes in the same order (the same bits), with the columns read and
+    /// written once.
+    fn sub_members(
+        xc: &mut [f64],
+        xs: &mut [f64],
+        src: Option<(&[f64], &[f64])>,
+        a: &[f64],
+        y: (&[&[f64]], &[&[f64]]),
     ) {
-        let ((dc, ds), (sc, ss), (yc, ys)) = (dst, src, y);
-        let k = dc.len();
-        let (ds, sc, ss, yc, ys) = (&mut ds[..k], &sc[..k], &ss[..k], &yc[..k], &ys[..k]);
-        for m in 0..k {
-            dc[m] = sc[m] - a * yc[m];
-            ds[m] = ss[m] - a * ys[m];
+        match a.len() {
+            1 => sub_members_n::<1>((xc, xs), src, a, y),
+            2 => sub_members_n::<2>((xc, xs), src, a, y),
+            3 => sub_members_n::<3>((xc, xs), src, a, y),
+            4 => sub_members_n::<4>((xc, xs), src, a, y),
+            n => panic!("FOS search: {n} members in one column pass (at most 4)"),
         }
     }
 }
 
-simd_fn! {
-    /// [`sub_scaled4`] on a copy of `src`, written to `dst`.
-    fn sub_scaled4_from(
-        dst: (&mut [f64], &mut [f64]),
-        src: (&[f64], &[f64]),
-        a: [f64; 4],
-        yc: [&[f64]; 4],
-        ys: [&[f64]; 4],
-    ) {
-        let ((dc, ds), (sc, ss)) = (dst, src);
-        let k = dc.len();
-        let (ds, sc, ss) = (&mut ds[..k], &sc[..k], &ss[..k]);
-        let (yc, ys) = (yc.map(|v| &v[..k]), ys.map(|v| &v[..k]));
-        for m in 0..k {
-            let (mut c, mut s) = (sc[m], ss[m]);
-            for j in 0..4 {
-                c -= a[j] * yc[j][m];
-                s -= a[j] * ys[j][m];
+/// [`sub_members`] for exactly `J` members (inlined into its AVX2 copy).
+#[inline(always)]
+fn sub_members_n<const J: usize>(
+    (xc, xs): (&mut [f64], &mut [f64]),
+    src: Option<(&[f64], &[f64])>,
+    a: &[f64],
+    (yc, ys): (&[&[f64]], &[&[f64]]),
+) {
+    let k = xc.len();
+    let xs = &mut xs[..k];
+    let a: [f64; J] = std::array::from_fn(|j| a[j]);
+    let yc: [&[f64]; J] = std::array::from_fn(|j| &yc[j][..k]);
+    let ys: [&[f64]; J] = std::array::from_fn(|j| &ys[j][..k]);
+    // The two loops differ only in where each element starts from.
+    match src {
+        Some((sc, ss)) => {
+            let (sc, ss) = (&sc[..k], &ss[..k]);
+            for m in 0..k {
+                let (mut c, mut s) = (sc[m], ss[m]);
+                for j in 0..J {
+                    c -= a[j] * yc[j][m];
+                    s -= a[j] * ys[j][m];
+                }
+                xc[m] = c;
+                xs[m] = s;
             }
-            dc[m] = c;
-            ds[m] = s;
         }
-    }
-}
-
-simd_fn! {
-    /// Four [`sub_scaled`] steps in one pass: per element the same subtractions
-    /// in the same order (the same bits), with `xc`, `xs` read and written once.
-    fn sub_scaled4(xc: &mut [f64], xs: &mut [f64], a: [f64; 4], yc: [&[f64]; 4], ys: [&[f64]; 4]) {
-        let k = xc.len();
-        let xs = &mut xs[..k];
-        let (yc, ys) = (yc.map(|v| &v[..k]), ys.map(|v| &v[..k]));
-        for m in 0..k {
-            let (mut c, mut s) = (xc[m], xs[m]);
-            for j in 0..4 {
-                c -= a[j] * yc[j][m];
-                s -= a[j] * ys[j][m];
+        None => {
+            for m in 0..k {
+                let (mut c, mut s) = (xc[m], xs[m]);
+                for j in 0..J {
+                    c -= a[j] * yc[j][m];
+                    s -= a[j] * ys[j][m];
+                }
+                xc[m] = c;
+                xs[m] = s;
             }
-            xc[m] = c;
-            xs[m] = s;
         }
     }
 }
@@ -1067,10 +1072,12 @@ simd_fn! {
         col: (&[f64], &[f64]),
         dc: (f64, f64),
         prior: (&[f64], &[f64], f64),
-        q: &mut [f64],
+        out: (&[bool], &mut [f64]),
     ) {
         let ((colc, cols), (d, c), (p2c, p2s, floor)) = (col, dc, prior);
+        let (taken, q) = out;
         let k = q.len();
+        let taken = &taken[..k];
         let inv = 1.0 / d;
         let (colc, cols, p2c, p2s) = (&colc[..k], &cols[..k], &p2c[..k], &p2s[..k]);
         let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
@@ -1083,7 +1090,8 @@ simd_fn! {
             let ccs = cc_s[i] - fs * c * inv;
             let csi = cs[i] - fs * fc;
             (dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]) = (dc, cc, dds, ccs, csi);
-            q[i] = pair_q(dc, cc, dds, ccs, csi, p2c[i], p2s[i], floor);
+            let qi = pair_q(dc, cc, dds, ccs, csi, p2c[i], p2s[i], floor);
+            q[i] = if taken[i] { f64::NEG_INFINITY } else { qi };
         }
     }
 }
@@ -1177,7 +1185,9 @@ mod tests {
             assert_eq!(s.scan_ready, step % 2 == 0 && step > 0);
             if s.scan_ready {
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&s.qbuf), bits(&q), "fused scan at step {step}");
+                let mut masked = q.clone();
+                mask_max(&mut masked, &taken);
+                assert_eq!(bits(&s.qbuf), bits(&masked), "fused scan at step {step}");
             }
             let mut want: Option<(usize, f64)> = None;
             for (i, &qi) in q.iter().enumerate() {
@@ -1193,12 +1203,52 @@ mod tests {
             }
             let (i, e) = s.best(&taken).expect("a usable candidate");
             assert_eq!(Some(i), want.map(|w| w.0));
+            taken[i] = true;
             if step % 2 == 1 {
-                s.add_pair_then_scan(i, e);
+                s.add_pair_then_scan(i, e, &taken);
             } else {
                 s.add_pair(i, e);
             }
-            taken[i] = true;
+        }
+    }
+
+    /// The columns built up to four members per pass are the one-member-at-a-time
+    /// subtractions to the bit, for every model size (signed zeros included).
+    #[test]
+    fn new_columns_are_the_plain_subtractions() {
+        let k = 11;
+        let val = |i: usize, j: usize| match (i * 31 + j * 7) % 13 {
+            0 => -0.0,
+            1 => 0.0,
+            v => (v as f64 - 6.5) / (1.0 + j as f64).sqrt(),
+        };
+        let members: Vec<Member> = (0..13)
+            .map(|j| Member {
+                cand: j,
+                sin: false,
+                d: 1.0,
+                c: 0.0,
+                alpha: Vec::new(),
+                colc: (0..k).map(|i| val(i, j)).collect(),
+                cols: (0..k).map(|i| val(i + 5, j)).collect(),
+            })
+            .collect();
+        let xc: Vec<f64> = (0..k).map(|i| val(i, 99)).collect();
+        let xs: Vec<f64> = (0..k).map(|i| -val(i, 98)).collect();
+        for m in 0..=members.len() {
+            let alpha: Vec<f64> = (0..m).map(|j| val(j, 3 * j + 1) + 0.25).collect();
+            let (mut colc, mut cols) = (vec![f64::NAN; k], vec![f64::NAN; k]);
+            new_columns((&xc, &xs), &alpha, &members, (&mut colc, &mut cols));
+            let (mut wc, mut ws) = (xc.clone(), xs.clone());
+            for (a, mem) in alpha.iter().zip(&members) {
+                for i in 0..k {
+                    wc[i] -= a * mem.colc[i];
+                    ws[i] -= a * mem.cols[i];
+                }
+            }
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&colc), bits(&wc), "cos column, {m} members");
+            assert_eq!(bits(&cols), bits(&ws), "sin column, {m} members");
         }
     }
 
