@@ -406,11 +406,11 @@ impl<'a> Search<'a> {
 
     /// Add a pair, scanning with these taken flags after its last function when `scan`.
     fn add_pair_scanning(&mut self, i: usize, e: PairEval, scan: Option<&[bool]>) -> Group {
-        if e.use_cos {
-            self.add_member(i, false, scan.filter(|_| !e.use_sin));
-        }
-        if e.use_sin {
-            self.add_member(i, true, scan);
+        match (e.use_cos, e.use_sin) {
+            (true, true) => self.add_both(i, scan),
+            (true, false) => self.add_member(i, false, scan),
+            (false, true) => self.add_member(i, true, scan),
+            (false, false) => {}
         }
         Group {
             cand: i,
@@ -502,17 +502,63 @@ impl<'a> Search<'a> {
 
     /// Append one function (eqs. 10, 11, 16) and update the residuals.
     fn add_member(&mut self, f: usize, f_sin: bool, scan: Option<&[bool]>) {
+        let (d, c) = if f_sin {
+            (self.resid.dd_s[f], self.resid.cc_s[f])
+        } else {
+            (self.resid.dd_c[f], self.resid.cc_c[f])
+        };
+        let m = self.member(f, f_sin, d, c);
+        let col = (&m.colc[..], &m.cols[..]);
+        if let Some(taken) = scan {
+            let mut q = std::mem::take(&mut self.qbuf);
+            q.resize(self.cands.len(), 0.0);
+            let prior = (self.p2c, self.p2s, self.floor);
+            update_resid_scan(&mut self.resid, col, (d, c), prior, (taken, &mut q));
+            self.qbuf = q;
+        } else {
+            update_resid(&mut self.resid, col.0, col.1, d, c);
+        }
+        self.scan_ready = scan.is_some();
+        self.members.push(m);
+    }
+
+    /// Append the cos and then the sin function of candidate `f`, as two
+    /// [`Search::add_member`] calls would, with one pass over the residuals for
+    /// both: the sin function needs only its own D and C from the residuals
+    /// after the cos one, which are worked out for that one element first.
+    fn add_both(&mut self, f: usize, scan: Option<&[bool]>) {
+        let (d1, c1) = (self.resid.dd_c[f], self.resid.cc_c[f]);
+        let cos = self.member(f, false, d1, c1);
+        // Element f of `update_resid` for the cos function, by the same operations.
+        let (inv, fs) = (1.0 / d1, cos.cols[f]);
+        let d2 = self.resid.dd_s[f] - fs * fs * inv;
+        let c2 = self.resid.cc_s[f] - fs * c1 * inv;
+        self.members.push(cos);
+        let sin = self.member(f, true, d2, c2);
+        let cos = &self.members[self.members.len() - 1];
+        let cols = [
+            (&cos.colc[..], &cos.cols[..]),
+            (&sin.colc[..], &sin.cols[..]),
+        ];
+        let dc = [(d1, c1), (d2, c2)];
+        if let Some(taken) = scan {
+            let mut q = std::mem::take(&mut self.qbuf);
+            q.resize(self.cands.len(), 0.0);
+            let prior = (self.p2c, self.p2s, self.floor);
+            update_resid2_scan(&mut self.resid, cols, dc, prior, (taken, &mut q));
+            self.qbuf = q;
+        } else {
+            update_resid2(&mut self.resid, cols, dc);
+        }
+        self.scan_ready = scan.is_some();
+        self.members.push(sin);
+    }
+
+    /// A new member for function (f, f_sin) with D = `d`, C = `c`: its α against
+    /// every member so far and its columns (eqs. 10, 11); the residuals are left
+    /// to the caller.
+    fn member(&mut self, f: usize, f_sin: bool, d: f64, c: f64) -> Member {
         let k = self.cands.len();
-        let d = if f_sin {
-            self.resid.dd_s[f]
-        } else {
-            self.resid.dd_c[f]
-        };
-        let c = if f_sin {
-            self.resid.cc_s[f]
-        } else {
-            self.resid.cc_c[f]
-        };
         let alpha: Vec<f64> = self
             .members
             .iter()
@@ -528,23 +574,7 @@ impl<'a> Search<'a> {
             &self.members,
             (&mut colc, &mut cols),
         );
-        if let Some(taken) = scan {
-            let mut q = std::mem::take(&mut self.qbuf);
-            q.resize(k, 0.0);
-            let prior = (self.p2c, self.p2s, self.floor);
-            update_resid_scan(
-                &mut self.resid,
-                (&colc, &cols),
-                (d, c),
-                prior,
-                (taken, &mut q),
-            );
-            self.qbuf = q;
-        } else {
-            update_resid(&mut self.resid, &colc, &cols, d, c);
-        }
-        self.scan_ready = scan.is_some();
-        self.members.push(Member {
+        Member {
             cand: f,
             sin: f_sin,
             d,
@@ -552,7 +582,7 @@ impl<'a> Search<'a> {
             alpha,
             colc,
             cols,
-        });
+        }
     }
 
     /// Save the residuals of the current model, the point [`Search::truncate`] returns to.
@@ -1063,6 +1093,68 @@ simd_fn! {
     }
 }
 
+/// One function's step of [`update_resid`] on one candidate's five residual
+/// quantities (dd_c, cc_c, dd_s, cc_s, cs), from its column entries.
+#[inline(always)]
+fn resid_step(r: [f64; 5], (colc, cols): (f64, f64), inv: f64, c: f64) -> [f64; 5] {
+    let (dc, ds) = (colc * inv, cols);
+    [
+        r[0] - dc * colc,
+        r[1] - dc * c,
+        r[2] - ds * ds * inv,
+        r[3] - ds * c * inv,
+        r[4] - ds * dc,
+    ]
+}
+
+simd_fn! {
+    /// [`update_resid`] for two functions one after the other, in one pass.
+    fn update_resid2(r: &mut Resid, col: [(&[f64], &[f64]); 2], dc: [(f64, f64); 2]) {
+        let k = r.dd_c.len();
+        let (inv1, inv2) = (1.0 / dc[0].0, 1.0 / dc[1].0);
+        let (c1, c2) = (dc[0].1, dc[1].1);
+        let (a_c, a_s, b_c, b_s) = (&col[0].0[..k], &col[0].1[..k], &col[1].0[..k], &col[1].1[..k]);
+        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
+        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
+        for i in 0..k {
+            let v = [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]];
+            let v = resid_step(v, (a_c[i], a_s[i]), inv1, c1);
+            let v = resid_step(v, (b_c[i], b_s[i]), inv2, c2);
+            [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]] = v;
+        }
+    }
+}
+
+simd_fn! {
+    /// [`update_resid2`] and then [`pair_q_all`] with the taken mask, in one pass
+    /// (as [`update_resid_scan`] for one function).
+    fn update_resid2_scan(
+        r: &mut Resid,
+        col: [(&[f64], &[f64]); 2],
+        dc: [(f64, f64); 2],
+        prior: (&[f64], &[f64], f64),
+        out: (&[bool], &mut [f64]),
+    ) {
+        let (p2c, p2s, floor) = prior;
+        let (taken, q) = out;
+        let k = q.len();
+        let (taken, p2c, p2s) = (&taken[..k], &p2c[..k], &p2s[..k]);
+        let (inv1, inv2) = (1.0 / dc[0].0, 1.0 / dc[1].0);
+        let (c1, c2) = (dc[0].1, dc[1].1);
+        let (a_c, a_s, b_c, b_s) = (&col[0].0[..k], &col[0].1[..k], &col[1].0[..k], &col[1].1[..k]);
+        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
+        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
+        for i in 0..k {
+            let v = [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]];
+            let v = resid_step(v, (a_c[i], a_s[i]), inv1, c1);
+            let v = resid_step(v, (b_c[i], b_s[i]), inv2, c2);
+            [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]] = v;
+            let qi = pair_q(v[0], v[1], v[2], v[3], v[4], p2c[i], p2s[i], floor);
+            q[i] = if taken[i] { f64::NEG_INFINITY } else { qi };
+        }
+    }
+}
+
 simd_fn! {
     /// [`update_resid`] and then [`pair_q_all`] on the updated values, in one
     /// pass: per candidate the same operations in the same order, so the same
@@ -1138,6 +1230,70 @@ simd_fn! {
 mod tests {
     use super::super::tables::TableCache;
     use super::*;
+
+    /// A pair added in one residual pass leaves the residuals and columns that
+    /// its cos and then its sin function added one after the other leave, to the bit.
+    #[test]
+    fn a_pair_in_one_pass_is_its_two_functions_one_after_the_other() {
+        let (n, r) = (40usize, 4usize);
+        let t = TableCache::default().get(n, r);
+        let l = t.l;
+        let cands: Vec<Cand> = (0..=l / 2)
+            .map(|k| Cand {
+                k,
+                has_sin: k != 0 && 2 * k != l,
+                selectable: k != 0,
+            })
+            .collect();
+        let ycos: Vec<f64> = (0..cands.len())
+            .map(|i| (1.7 * i as f64 + 0.3).sin() / 3.0)
+            .collect();
+        let ysin: Vec<f64> = (0..cands.len())
+            .map(|i| (2.3 * i as f64).cos() / 7.0)
+            .collect();
+        let shared = SharedCross::new(cands.len(), 3);
+        let prior = Prior::new(&t, &cands);
+        let (mut sa, mut sb) = (Scratch::default(), Scratch::default());
+        let mut a = Search::new(&t, (&cands, &prior), (&ycos, &ysin), 1e-4, &shared, &mut sa);
+        let mut b = Search::new(&t, (&cands, &prior), (&ycos, &ysin), 1e-4, &shared, &mut sb);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for f in [0, 7, 3, 31, 12, 20, 1] {
+            let (Some(ea), Some(eb)) = (a.eval(f), b.eval(f)) else {
+                panic!("candidate {f} unusable");
+            };
+            a.add_pair(f, ea);
+            if eb.use_cos {
+                b.add_member(f, false, None);
+            }
+            if eb.use_sin {
+                b.add_member(f, true, None);
+            }
+            for (x, y) in a
+                .resid
+                .clone()
+                .into_bufs()
+                .iter()
+                .zip(b.resid.clone().into_bufs().iter())
+            {
+                assert_eq!(bits(x), bits(y), "residuals after candidate {f}");
+            }
+            let (ma, mb) = (a.members.last().unwrap(), b.members.last().unwrap());
+            assert_eq!(
+                (bits(&ma.colc), bits(&ma.cols)),
+                (bits(&mb.colc), bits(&mb.cols))
+            );
+            assert_eq!(
+                (ma.d.to_bits(), ma.c.to_bits()),
+                (mb.d.to_bits(), mb.c.to_bits())
+            );
+        }
+        // Most pairs took both functions, so the one-pass path was exercised.
+        assert!(
+            a.members.iter().filter(|m| m.sin).count() >= 5,
+            "{} members",
+            a.members.len()
+        );
+    }
 
     /// The vectorised scan and arg-max must give the scalar `eval`'s Q to the
     /// bit and the scalar strict-`>` scan's pick, step after step.
