@@ -523,18 +523,28 @@ impl<'a> Search<'a> {
     }
 
     /// Append the cos and then the sin function of candidate `f`, as two
-    /// [`Search::add_member`] calls would, with one pass over the residuals for
-    /// both: the sin function needs only its own D and C from the residuals
-    /// after the cos one, which are worked out for that one element first.
+    /// [`Search::add_member`] calls would, with one walk over the earlier
+    /// members' columns ([`Search::pair_members`]) and one pass over the
+    /// residuals for both: the sin function needs only its own D and C from the
+    /// residuals after the cos one, which are worked out for that one element first.
     fn add_both(&mut self, f: usize, scan: Option<&[bool]>) {
         let (d1, c1) = (self.resid.dd_c[f], self.resid.cc_c[f]);
-        let cos = self.member(f, false, d1, c1);
+        let (cos, sin_cols) = self.pair_members(f, d1);
         // Element f of `update_resid` for the cos function, by the same operations.
         let (inv, fs) = (1.0 / d1, cos.cols[f]);
         let d2 = self.resid.dd_s[f] - fs * fs * inv;
         let c2 = self.resid.cc_s[f] - fs * c1 * inv;
-        self.members.push(cos);
-        let sin = self.member(f, true, d2, c2);
+        let (alpha, colc, cols) = sin_cols;
+        let sin = Member {
+            cand: f,
+            sin: true,
+            d: d2,
+            c: c2,
+            alpha,
+            colc,
+            cols,
+        };
+        self.members.push(Member { c: c1, ..cos });
         let cos = &self.members[self.members.len() - 1];
         let cols = [
             (&cos.colc[..], &cos.cols[..]),
@@ -552,6 +562,43 @@ impl<'a> Search<'a> {
         }
         self.scan_ready = scan.is_some();
         self.members.push(sin);
+    }
+
+    /// The cos member of candidate `f` (D = `d1`; its C is left at 0 for the
+    /// caller) and the sin member's α and columns, built in one walk over the
+    /// earlier members' columns: per element each column gets the subtractions
+    /// [`Search::member`] would give it, in the same order, the sin column's
+    /// last one being the cos member's.
+    #[allow(clippy::type_complexity)]
+    fn pair_members(&mut self, f: usize, d1: f64) -> (Member, (Vec<f64>, Vec<f64>, Vec<f64>)) {
+        let k = self.cands.len();
+        let ac: Vec<f64> = self.members.iter().map(|m| m.colc[f] / m.d).collect();
+        let mut as_: Vec<f64> = self.members.iter().map(|m| m.cols[f] / m.d).collect();
+        let bufs = [(); 4].map(|_| self.take_buf(k));
+        self.cross_of(f, false);
+        self.cross_of(f, true);
+        let (xc, xs) = (self.cross_at(f, false), self.cross_at(f, true));
+        // The cos member's sin-column entry at f (its D with sin f), as the
+        // column pass would compute it, gives the sin member's last α.
+        let mut e = xc[k + f];
+        for (a, m) in ac.iter().zip(&self.members) {
+            e -= a * m.cols[f];
+        }
+        as_.push(e / d1);
+        let [mut cc, mut cs, mut sc, mut ss] = bufs;
+        let x = [&xc[..k], &xc[k..2 * k], &xs[..k], &xs[k..2 * k]];
+        let out = [&mut cc[..], &mut cs[..], &mut sc[..], &mut ss[..]];
+        pair_columns(x, (&ac, &as_), &self.members, out);
+        let cos = Member {
+            cand: f,
+            sin: false,
+            d: d1,
+            c: 0.0,
+            alpha: ac,
+            colc: cc,
+            cols: cs,
+        };
+        (cos, (as_, sc, ss))
     }
 
     /// A new member for function (f, f_sin) with D = `d`, C = `c`: its α against
@@ -960,6 +1007,125 @@ fn new_columns(
     }
 }
 
+/// The columns of a pair's cos and sin members (`out`: cos-cos, cos-sin,
+/// sin-cos, sin-sin) from their raw products `x`: [`new_columns`] for both,
+/// the sin member's last α (`as_[m]`) against the new cos columns, with each
+/// earlier member's columns read once for both, up to four members per pass.
+fn pair_columns(x: [&[f64]; 4], (ac, as_): (&[f64], &[f64]), m: &[Member], out: [&mut [f64]; 4]) {
+    let n = ac.len();
+    let [oc, os, sc, ss] = out;
+    if n == 0 {
+        oc.copy_from_slice(x[0]);
+        os.copy_from_slice(x[1]);
+        pair_tail(x[2], x[3], as_[0], (oc, os), (sc, ss));
+        return;
+    }
+    let groups = n.div_ceil(4);
+    for g in 0..groups {
+        let q = 4 * g;
+        let len = (n - q).min(4);
+        let last = q + len - 1;
+        let yc: [&[f64]; 4] = std::array::from_fn(|j| &m[(q + j).min(last)].colc[..]);
+        let ys: [&[f64]; 4] = std::array::from_fn(|j| &m[(q + j).min(last)].cols[..]);
+        let src = (g == 0).then_some(x);
+        let tail = (g + 1 == groups).then_some(as_[n]);
+        let a = (&ac[q..q + len], &as_[q..q + len]);
+        let y = (&yc[..len], &ys[..len]);
+        pair_pass([&mut *oc, &mut *os, &mut *sc, &mut *ss], src, a, y, tail);
+    }
+}
+
+simd_fn! {
+    /// `sc = xs_c − a·oc`, `ss = xs_s − a·os` (a pair with no earlier members).
+    fn pair_tail(xc: &[f64], xs: &[f64], a: f64, cos: (&mut [f64], &mut [f64]), sin: (&mut [f64], &mut [f64])) {
+        let ((oc, os), (sc, ss)) = (cos, sin);
+        let k = oc.len();
+        let (os, sc, ss, xc, xs) = (&os[..k], &mut sc[..k], &mut ss[..k], &xc[..k], &xs[..k]);
+        for i in 0..k {
+            sc[i] = xc[i] - a * oc[i];
+            ss[i] = xs[i] - a * os[i];
+        }
+    }
+}
+
+simd_fn! {
+    /// One pass of [`pair_columns`] over up to four earlier members, from `src`
+    /// if given (else in place), ending with the cos term of the sin columns if
+    /// `tail` holds its α.
+    fn pair_pass(
+        out: [&mut [f64]; 4],
+        src: Option<[&[f64]; 4]>,
+        a: (&[f64], &[f64]),
+        y: (&[&[f64]], &[&[f64]]),
+        tail: Option<f64>,
+    ) {
+        match a.0.len() {
+            1 => pair_pass_n::<1>(out, src, a, y, tail),
+            2 => pair_pass_n::<2>(out, src, a, y, tail),
+            3 => pair_pass_n::<3>(out, src, a, y, tail),
+            4 => pair_pass_n::<4>(out, src, a, y, tail),
+            n => panic!("FOS search: {n} members in one pair pass (1 to 4)"),
+        }
+    }
+}
+
+/// [`pair_pass`] for exactly `J` members (inlined into its AVX2 copy).
+#[inline(always)]
+fn pair_pass_n<const J: usize>(
+    out: [&mut [f64]; 4],
+    src: Option<[&[f64]; 4]>,
+    (ac, as_): (&[f64], &[f64]),
+    (yc, ys): (&[&[f64]], &[&[f64]]),
+    tail: Option<f64>,
+) {
+    let [oc, os, sc, ss] = out;
+    let k = oc.len();
+    let (os, sc, ss) = (&mut os[..k], &mut sc[..k], &mut ss[..k]);
+    let ac: [f64; J] = std::array::from_fn(|j| ac[j]);
+    let as_: [f64; J] = std::array::from_fn(|j| as_[j]);
+    let yc: [&[f64]; J] = std::array::from_fn(|j| &yc[j][..k]);
+    let ys: [&[f64]; J] = std::array::from_fn(|j| &ys[j][..k]);
+    let t = tail.unwrap_or(0.0);
+    let has_tail = tail.is_some();
+    match src {
+        Some(x) => {
+            let x = x.map(|v| &v[..k]);
+            for i in 0..k {
+                let (mut c0, mut c1, mut s0, mut s1) = (x[0][i], x[1][i], x[2][i], x[3][i]);
+                for j in 0..J {
+                    let (u, v) = (yc[j][i], ys[j][i]);
+                    c0 -= ac[j] * u;
+                    c1 -= ac[j] * v;
+                    s0 -= as_[j] * u;
+                    s1 -= as_[j] * v;
+                }
+                if has_tail {
+                    s0 -= t * c0;
+                    s1 -= t * c1;
+                }
+                (oc[i], os[i], sc[i], ss[i]) = (c0, c1, s0, s1);
+            }
+        }
+        None => {
+            for i in 0..k {
+                let (mut c0, mut c1, mut s0, mut s1) = (oc[i], os[i], sc[i], ss[i]);
+                for j in 0..J {
+                    let (u, v) = (yc[j][i], ys[j][i]);
+                    c0 -= ac[j] * u;
+                    c1 -= ac[j] * v;
+                    s0 -= as_[j] * u;
+                    s1 -= as_[j] * v;
+                }
+                if has_tail {
+                    s0 -= t * c0;
+                    s1 -= t * c1;
+                }
+                (oc[i], os[i], sc[i], ss[i]) = (c0, c1, s0, s1);
+            }
+        }
+    }
+}
+
 /// Book-keeping of the iterative passes.
 struct Iterative {
     /// Groups fitted before the search (the constant under `ConstMode::First`), never revisited.
@@ -1231,8 +1397,9 @@ mod tests {
     use super::super::tables::TableCache;
     use super::*;
 
-    /// A pair added in one residual pass leaves the residuals and columns that
-    /// its cos and then its sin function added one after the other leave, to the bit.
+    /// A pair added with one walk over the earlier columns and one residual pass
+    /// leaves the residuals and columns that its cos and then its sin function
+    /// added one after the other leave, to the bit.
     #[test]
     fn a_pair_in_one_pass_is_its_two_functions_one_after_the_other() {
         let (n, r) = (40usize, 4usize);
