@@ -1085,45 +1085,48 @@ fn pair_pass_n<const J: usize>(
     let as_: [f64; J] = std::array::from_fn(|j| as_[j]);
     let yc: [&[f64]; J] = std::array::from_fn(|j| &yc[j][..k]);
     let ys: [&[f64]; J] = std::array::from_fn(|j| &ys[j][..k]);
-    let t = tail.unwrap_or(0.0);
-    let has_tail = tail.is_some();
+    let tail = (tail.is_some(), tail.unwrap_or(0.0));
+    let (a, y) = ((&ac, &as_), (&yc, &ys));
+    // The two loops differ only in where each element starts from.
     match src {
         Some(x) => {
             let x = x.map(|v| &v[..k]);
             for i in 0..k {
-                let (mut c0, mut c1, mut s0, mut s1) = (x[0][i], x[1][i], x[2][i], x[3][i]);
-                for j in 0..J {
-                    let (u, v) = (yc[j][i], ys[j][i]);
-                    c0 -= ac[j] * u;
-                    c1 -= ac[j] * v;
-                    s0 -= as_[j] * u;
-                    s1 -= as_[j] * v;
-                }
-                if has_tail {
-                    s0 -= t * c0;
-                    s1 -= t * c1;
-                }
-                (oc[i], os[i], sc[i], ss[i]) = (c0, c1, s0, s1);
+                let v = [x[0][i], x[1][i], x[2][i], x[3][i]];
+                [oc[i], os[i], sc[i], ss[i]] = pair_step(v, i, a, y, tail);
             }
         }
         None => {
             for i in 0..k {
-                let (mut c0, mut c1, mut s0, mut s1) = (oc[i], os[i], sc[i], ss[i]);
-                for j in 0..J {
-                    let (u, v) = (yc[j][i], ys[j][i]);
-                    c0 -= ac[j] * u;
-                    c1 -= ac[j] * v;
-                    s0 -= as_[j] * u;
-                    s1 -= as_[j] * v;
-                }
-                if has_tail {
-                    s0 -= t * c0;
-                    s1 -= t * c1;
-                }
-                (oc[i], os[i], sc[i], ss[i]) = (c0, c1, s0, s1);
+                let v = [oc[i], os[i], sc[i], ss[i]];
+                [oc[i], os[i], sc[i], ss[i]] = pair_step(v, i, a, y, tail);
             }
         }
     }
+}
+
+/// Element `i` of [`pair_pass_n`]: the J members subtracted from the four
+/// column entries in order, then the cos term of the sin ones if `tail.0`.
+#[inline(always)]
+fn pair_step<const J: usize>(
+    [mut c0, mut c1, mut s0, mut s1]: [f64; 4],
+    i: usize,
+    (ac, as_): (&[f64; J], &[f64; J]),
+    (yc, ys): (&[&[f64]; J], &[&[f64]; J]),
+    (has_tail, t): (bool, f64),
+) -> [f64; 4] {
+    for j in 0..J {
+        let (u, v) = (yc[j][i], ys[j][i]);
+        c0 -= ac[j] * u;
+        c1 -= ac[j] * v;
+        s0 -= as_[j] * u;
+        s1 -= as_[j] * v;
+    }
+    if has_tail {
+        s0 -= t * c0;
+        s1 -= t * c1;
+    }
+    [c0, c1, s0, s1]
 }
 
 /// Book-keeping of the iterative passes.
@@ -1216,27 +1219,30 @@ fn sub_members_n<const J: usize>(
         Some((sc, ss)) => {
             let (sc, ss) = (&sc[..k], &ss[..k]);
             for m in 0..k {
-                let (mut c, mut s) = (sc[m], ss[m]);
-                for j in 0..J {
-                    c -= a[j] * yc[j][m];
-                    s -= a[j] * ys[j][m];
-                }
-                xc[m] = c;
-                xs[m] = s;
+                (xc[m], xs[m]) = sub_step((sc[m], ss[m]), m, &a, (&yc, &ys));
             }
         }
         None => {
             for m in 0..k {
-                let (mut c, mut s) = (xc[m], xs[m]);
-                for j in 0..J {
-                    c -= a[j] * yc[j][m];
-                    s -= a[j] * ys[j][m];
-                }
-                xc[m] = c;
-                xs[m] = s;
+                (xc[m], xs[m]) = sub_step((xc[m], xs[m]), m, &a, (&yc, &ys));
             }
         }
     }
+}
+
+/// Element `m` of [`sub_members_n`]: the J members subtracted from (c, s) in order.
+#[inline(always)]
+fn sub_step<const J: usize>(
+    (mut c, mut s): (f64, f64),
+    m: usize,
+    a: &[f64; J],
+    (yc, ys): (&[&[f64]; J], &[&[f64]; J]),
+) -> (f64, f64) {
+    for j in 0..J {
+        c -= a[j] * yc[j][m];
+        s -= a[j] * ys[j][m];
+    }
+    (c, s)
 }
 
 simd_fn! {
@@ -1397,21 +1403,24 @@ mod tests {
     use super::super::tables::TableCache;
     use super::*;
 
-    /// A pair added with one walk over the earlier columns and one residual pass
-    /// leaves the residuals and columns that its cos and then its sin function
-    /// added one after the other leave, to the bit.
-    #[test]
-    fn a_pair_in_one_pass_is_its_two_functions_one_after_the_other() {
-        let (n, r) = (40usize, 4usize);
-        let t = TableCache::default().get(n, r);
-        let l = t.l;
-        let cands: Vec<Cand> = (0..=l / 2)
+    /// Every grid index of 0..=L/2 as a candidate, the constant not selectable.
+    fn every_bin(l: usize) -> Vec<Cand> {
+        (0..=l / 2)
             .map(|k| Cand {
                 k,
                 has_sin: k != 0 && 2 * k != l,
                 selectable: k != 0,
             })
-            .collect();
+            .collect()
+    }
+
+    /// A pair added with one walk over the earlier columns and one residual pass
+    /// leaves the residuals and columns that its cos and then its sin function
+    /// added one after the other leave, to the bit.
+    #[test]
+    fn a_pair_in_one_pass_is_its_two_functions_one_after_the_other() {
+        let t = TableCache::default().get(40, 4);
+        let cands = every_bin(t.l);
         let ycos: Vec<f64> = (0..cands.len())
             .map(|i| (1.7 * i as f64 + 0.3).sin() / 3.0)
             .collect();
@@ -1469,13 +1478,7 @@ mod tests {
         let (n, r) = (50usize, 4usize);
         let t = TableCache::default().get(n, r);
         let l = t.l;
-        let cands: Vec<Cand> = (0..=l / 2)
-            .map(|k| Cand {
-                k,
-                has_sin: k != 0 && 2 * k != l,
-                selectable: k != 0,
-            })
-            .collect();
+        let cands = every_bin(l);
         let y: Vec<f64> = (0..n)
             .map(|i| (i * 7919 % 101) as f64 / 50.0 - 1.0 + (0.3 * i as f64).sin())
             .collect();
