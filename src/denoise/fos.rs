@@ -494,7 +494,8 @@ simd_fn! {
 
 simd_fn! {
     /// `v(i) /= d` for every element: one correctly rounded division each, as a
-    /// scalar loop gives, on whole vectors (the divider was the fit's bottleneck).
+    /// scalar loop gives, on whole vectors (as scalar divisions they were the
+    /// hottest loop of the fit outside the FFT and the search).
     fn divide_all(v: &mut [f64], d: f64) {
         for x in v.iter_mut() {
             *x /= d;
