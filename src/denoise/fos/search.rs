@@ -508,17 +508,7 @@ impl<'a> Search<'a> {
             (self.resid.dd_c[f], self.resid.cc_c[f])
         };
         let m = self.member(f, f_sin, d, c);
-        let col = (&m.colc[..], &m.cols[..]);
-        if let Some(taken) = scan {
-            let mut q = std::mem::take(&mut self.qbuf);
-            q.resize(self.cands.len(), 0.0);
-            let prior = (self.p2c, self.p2s, self.floor);
-            update_resid_scan(&mut self.resid, col, (d, c), prior, (taken, &mut q));
-            self.qbuf = q;
-        } else {
-            update_resid(&mut self.resid, col.0, col.1, d, c);
-        }
-        self.scan_ready = scan.is_some();
+        self.update_residuals(&[(&m.colc, &m.cols)], &[(d, c)], scan);
         self.members.push(m);
     }
 
@@ -530,7 +520,7 @@ impl<'a> Search<'a> {
     fn add_both(&mut self, f: usize, scan: Option<&[bool]>) {
         let (d1, c1) = (self.resid.dd_c[f], self.resid.cc_c[f]);
         let (cos, sin_cols) = self.pair_members(f, d1);
-        // Element f of `update_resid` for the cos function, by the same operations.
+        // Element f of the cos function's residual update, by the same operations.
         let (inv, fs) = (1.0 / d1, cos.cols[f]);
         let d2 = self.resid.dd_s[f] - fs * fs * inv;
         let c2 = self.resid.cc_s[f] - fs * c1 * inv;
@@ -544,24 +534,36 @@ impl<'a> Search<'a> {
             colc,
             cols,
         };
-        self.members.push(Member { c: c1, ..cos });
-        let cos = &self.members[self.members.len() - 1];
         let cols = [
             (&cos.colc[..], &cos.cols[..]),
             (&sin.colc[..], &sin.cols[..]),
         ];
-        let dc = [(d1, c1), (d2, c2)];
-        if let Some(taken) = scan {
-            let mut q = std::mem::take(&mut self.qbuf);
-            q.resize(self.cands.len(), 0.0);
-            let prior = (self.p2c, self.p2s, self.floor);
-            update_resid2_scan(&mut self.resid, cols, dc, prior, (taken, &mut q));
-            self.qbuf = q;
-        } else {
-            update_resid2(&mut self.resid, cols, dc);
-        }
-        self.scan_ready = scan.is_some();
+        self.update_residuals(&cols, &[(d1, c1), (d2, c2)], scan);
+        self.members.push(Member { c: c1, ..cos });
         self.members.push(sin);
+    }
+
+    /// The residual pass for new functions with these columns and (D, C), and
+    /// the scan of every candidate with these taken flags if `scan`.
+    fn update_residuals(
+        &mut self,
+        cols: &[(&[f64], &[f64])],
+        dc: &[(f64, f64)],
+        scan: Option<&[bool]>,
+    ) {
+        let prior = (self.p2c, self.p2s, self.floor);
+        let mut q = std::mem::take(&mut self.qbuf);
+        if scan.is_some() {
+            q.resize(self.cands.len(), 0.0);
+        }
+        resid_pass(
+            &mut self.resid,
+            cols,
+            dc,
+            scan.map(|t| (prior, t, &mut q[..])),
+        );
+        self.qbuf = q;
+        self.scan_ready = scan.is_some();
     }
 
     /// The cos member of candidate `f` (D = `d1`; its C is left at 0 for the
@@ -1245,28 +1247,9 @@ fn sub_step<const J: usize>(
     (c, s)
 }
 
-simd_fn! {
-    /// Residual updates for a new function with columns `colc`, `cols`, D = `d`, C = `c`.
-    fn update_resid(r: &mut Resid, colc: &[f64], cols: &[f64], d: f64, c: f64) {
-        let k = colc.len();
-        let inv = 1.0 / d;
-        // Equal-length slices let the compiler drop the bounds checks.
-        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
-        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
-        let cols = &cols[..k];
-        for m in 0..k {
-            let (dc, ds) = (colc[m] * inv, cols[m]);
-            dd_c[m] -= dc * colc[m];
-            cc_c[m] -= dc * c;
-            dd_s[m] -= ds * ds * inv;
-            cc_s[m] -= ds * c * inv;
-            cs[m] -= ds * dc;
-        }
-    }
-}
-
-/// One function's step of [`update_resid`] on one candidate's five residual
-/// quantities (dd_c, cc_c, dd_s, cc_s, cs), from its column entries.
+/// One function's residual update (eqs. 10, 16 carried to every candidate) on
+/// one candidate's five residual quantities (dd_c, cc_c, dd_s, cc_s, cs),
+/// from its column entries and 1/D, C of the function.
 #[inline(always)]
 fn resid_step(r: [f64; 5], (colc, cols): (f64, f64), inv: f64, c: f64) -> [f64; 5] {
     let (dc, ds) = (colc * inv, cols);
@@ -1279,85 +1262,69 @@ fn resid_step(r: [f64; 5], (colc, cols): (f64, f64), inv: f64, c: f64) -> [f64; 
     ]
 }
 
+/// What a residual pass also does: every candidate's Q under the taken mask
+/// ((p2c, p2s, floor), taken, Q out), as [`pair_q_all`] then the mask would.
+type ScanOut<'a> = Option<((&'a [f64], &'a [f64], f64), &'a [bool], &'a mut [f64])>;
+
 simd_fn! {
-    /// [`update_resid`] for two functions one after the other, in one pass.
-    fn update_resid2(r: &mut Resid, col: [(&[f64], &[f64]); 2], dc: [(f64, f64); 2]) {
-        let k = r.dd_c.len();
-        let (inv1, inv2) = (1.0 / dc[0].0, 1.0 / dc[1].0);
-        let (c1, c2) = (dc[0].1, dc[1].1);
-        let (a_c, a_s, b_c, b_s) = (&col[0].0[..k], &col[0].1[..k], &col[1].0[..k], &col[1].1[..k]);
-        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
-        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
-        for i in 0..k {
-            let v = [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]];
-            let v = resid_step(v, (a_c[i], a_s[i]), inv1, c1);
-            let v = resid_step(v, (b_c[i], b_s[i]), inv2, c2);
-            [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]] = v;
+    /// The residual updates for one or two new functions, one after the other
+    /// per candidate, in one pass, and the scan if asked: per candidate the
+    /// operations of separate passes in the same order, so the same bits.
+    fn resid_pass(r: &mut Resid, cols: &[(&[f64], &[f64])], dc: &[(f64, f64)], scan: ScanOut<'_>) {
+        match cols.len() {
+            1 => resid_pass_n::<1>(r, cols, dc, scan),
+            2 => resid_pass_n::<2>(r, cols, dc, scan),
+            n => panic!("FOS search: {n} functions in one residual pass (1 or 2)"),
         }
     }
 }
 
-simd_fn! {
-    /// [`update_resid2`] and then [`pair_q_all`] with the taken mask, in one pass
-    /// (as [`update_resid_scan`] for one function).
-    fn update_resid2_scan(
-        r: &mut Resid,
-        col: [(&[f64], &[f64]); 2],
-        dc: [(f64, f64); 2],
-        prior: (&[f64], &[f64], f64),
-        out: (&[bool], &mut [f64]),
-    ) {
-        let (p2c, p2s, floor) = prior;
-        let (taken, q) = out;
-        let k = q.len();
-        let (taken, p2c, p2s) = (&taken[..k], &p2c[..k], &p2s[..k]);
-        let (inv1, inv2) = (1.0 / dc[0].0, 1.0 / dc[1].0);
-        let (c1, c2) = (dc[0].1, dc[1].1);
-        let (a_c, a_s, b_c, b_s) = (&col[0].0[..k], &col[0].1[..k], &col[1].0[..k], &col[1].1[..k]);
-        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
-        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
-        for i in 0..k {
-            let v = [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]];
-            let v = resid_step(v, (a_c[i], a_s[i]), inv1, c1);
-            let v = resid_step(v, (b_c[i], b_s[i]), inv2, c2);
-            [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]] = v;
-            let qi = pair_q(v[0], v[1], v[2], v[3], v[4], p2c[i], p2s[i], floor);
-            q[i] = if taken[i] { f64::NEG_INFINITY } else { qi };
+/// [`resid_pass`] for exactly `N` functions (inlined into its AVX2 copy).
+#[inline(always)]
+fn resid_pass_n<const N: usize>(
+    r: &mut Resid,
+    cols: &[(&[f64], &[f64])],
+    dc: &[(f64, f64)],
+    scan: ScanOut<'_>,
+) {
+    let k = r.dd_c.len();
+    let col: [(&[f64], &[f64]); N] = std::array::from_fn(|j| (&cols[j].0[..k], &cols[j].1[..k]));
+    let inv: [f64; N] = std::array::from_fn(|j| 1.0 / dc[j].0);
+    let c: [f64; N] = std::array::from_fn(|j| dc[j].1);
+    let f = (&col, &inv, &c);
+    let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
+    let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
+    match scan {
+        None => {
+            for i in 0..k {
+                let v = resid_steps([dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]], i, f);
+                [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]] = v;
+            }
+        }
+        Some(((p2c, p2s, floor), taken, q)) => {
+            let (p2c, p2s, taken, q) = (&p2c[..k], &p2s[..k], &taken[..k], &mut q[..k]);
+            for i in 0..k {
+                let v = resid_steps([dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]], i, f);
+                [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]] = v;
+                let qi = pair_q(v[0], v[1], v[2], v[3], v[4], p2c[i], p2s[i], floor);
+                q[i] = if taken[i] { f64::NEG_INFINITY } else { qi };
+            }
         }
     }
 }
 
-simd_fn! {
-    /// [`update_resid`] and then [`pair_q_all`] on the updated values, in one
-    /// pass: per candidate the same operations in the same order, so the same
-    /// bits as the two passes, without reading the five residuals back.
-    fn update_resid_scan(
-        r: &mut Resid,
-        col: (&[f64], &[f64]),
-        dc: (f64, f64),
-        prior: (&[f64], &[f64], f64),
-        out: (&[bool], &mut [f64]),
-    ) {
-        let ((colc, cols), (d, c), (p2c, p2s, floor)) = (col, dc, prior);
-        let (taken, q) = out;
-        let k = q.len();
-        let taken = &taken[..k];
-        let inv = 1.0 / d;
-        let (colc, cols, p2c, p2s) = (&colc[..k], &cols[..k], &p2c[..k], &p2s[..k]);
-        let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
-        let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
-        for i in 0..k {
-            let (fc, fs) = (colc[i] * inv, cols[i]);
-            let dc = dd_c[i] - fc * colc[i];
-            let cc = cc_c[i] - fc * c;
-            let dds = dd_s[i] - fs * fs * inv;
-            let ccs = cc_s[i] - fs * c * inv;
-            let csi = cs[i] - fs * fc;
-            (dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]) = (dc, cc, dds, ccs, csi);
-            let qi = pair_q(dc, cc, dds, ccs, csi, p2c[i], p2s[i], floor);
-            q[i] = if taken[i] { f64::NEG_INFINITY } else { qi };
-        }
+/// Candidate `i`'s residuals after the `N` functions' [`resid_step`]s in order.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn resid_steps<const N: usize>(
+    mut v: [f64; 5],
+    i: usize,
+    (col, inv, c): (&[(&[f64], &[f64]); N], &[f64; N], &[f64; N]),
+) -> [f64; 5] {
+    for j in 0..N {
+        v = resid_step(v, (col[j].0[i], col[j].1[i]), inv[j], c[j]);
     }
+    v
 }
 
 /// One candidate's Q in [`pair_q_all`] from its residual quantities.
