@@ -137,10 +137,11 @@ pub(crate) struct Search<'a> {
     scan_ready: bool,
     floor: f64,
     resid: Resid,
-    /// Residuals saved when the model had `.0` members, restored by [`Search::truncate`]:
-    /// iterative passes only ever rewind to the end of the fixed terms, so one
-    /// copy replaces a snapshot per added function.
-    saved: Option<(usize, Resid)>,
+    /// Residuals saved when the model had `.0` members, restored by [`Search::truncate`],
+    /// in increasing member count: the end of the fixed terms and, during an
+    /// iterative pass, the end of the pairs it has already revisited. Two copies
+    /// replace a snapshot per added function.
+    saved: Vec<(usize, Resid)>,
     /// Raw cross products mean(p_m p_f) for all m (cos half, then sin half) per
     /// function f at index 2f + sin: pure in f, and iterative passes re-add the
     /// same few functions many times.
@@ -164,7 +165,7 @@ impl Drop for Search<'_> {
         let sc = &mut *self.scratch;
         let r = std::mem::replace(&mut self.resid, Resid::empty());
         sc.bufs.extend(r.into_bufs());
-        if let Some((_, r)) = self.saved.take() {
+        for (_, r) in self.saved.drain(..) {
             sc.bufs.extend(r.into_bufs());
         }
         for m in self.members.drain(..) {
@@ -311,7 +312,7 @@ impl<'a> Search<'a> {
                 cc_s,
                 cs,
             },
-            saved: None,
+            saved: Vec::new(),
             cross,
             cross_used,
             shared,
@@ -634,27 +635,35 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// Save the residuals of the current model, the point [`Search::truncate`] returns to.
+    /// Save the residuals of the current model, a point [`Search::truncate`] returns to.
     pub fn checkpoint(&mut self) {
-        if let Some((_, r)) = self.saved.take() {
+        let n = self.members.len();
+        self.release_checkpoints(n);
+        let r = self.resid.copy_in(self.scratch);
+        self.saved.push((n, r));
+    }
+
+    /// Forget every checkpoint taken with `p` members or more.
+    fn release_checkpoints(&mut self, p: usize) {
+        while let Some((_, r)) = self.saved.pop_if(|(sp, _)| *sp >= p) {
             self.scratch.bufs.extend(r.into_bufs());
         }
-        self.saved = Some((self.members.len(), self.resid.copy_in(self.scratch)));
     }
 
     /// Drop every function from index `p` on, restoring the residuals; `p`
-    /// must be the checkpoint (the only point iterative passes rewind to).
+    /// must be a checkpoint (the later ones are forgotten).
     pub fn truncate(&mut self, p: usize) {
         self.scan_ready = false;
+        self.release_checkpoints(p + 1);
         if p >= self.members.len() {
             return;
         }
-        let Some((sp, r)) = &self.saved else {
+        let Some((sp, r)) = self.saved.last() else {
             panic!("FOS search: truncate without a checkpoint");
         };
         assert_eq!(
             *sp, p,
-            "FOS search: truncate to a point other than the checkpoint"
+            "FOS search: truncate to a point other than a checkpoint"
         );
         self.resid.clone_from(r);
         for m in self.members.drain(p..) {
@@ -811,6 +820,11 @@ impl Search<'_> {
 
     /// Greedy FOS with every stopping rule, then bounded iterative passes.
     pub fn run(&mut self, cfg: &RunCfg) -> RunOut {
+        self.run_with(cfg, |s, c, g, t, it| s.pass(c, g, t, it))
+    }
+
+    /// [`Search::run`] with the given iterative pass (tests compare two).
+    fn run_with(&mut self, cfg: &RunCfg, pass: PassFn) -> RunOut {
         let mut groups: Vec<Group> = Vec::new();
         let mut taken = vec![false; self.cands.len()];
         let fixed = if cfg.constant == ConstMode::First {
@@ -839,7 +853,7 @@ impl Search<'_> {
                 break;
             }
             passes_run += 1;
-            if !self.pass(cfg, &mut groups, &mut taken, &mut it) {
+            if !pass(self, cfg, &mut groups, &mut taken, &mut it) {
                 break;
             }
         }
@@ -903,6 +917,12 @@ impl Search<'_> {
     /// out, refit the others, and put the best candidate (possibly itself) at the
     /// end; after `free` rotations the original order is restored. Returns whether
     /// anything changed.
+    ///
+    /// The model is not rebuilt in the rotated order for every revisit: the pairs
+    /// already revisited stay fitted first (behind a checkpoint), and only those
+    /// still ahead are re-added after them. The others' span, and so every Q, is
+    /// the same up to rounding; the model a pass ends with is built in the groups'
+    /// order, as the rotation builds it (docs/fos-fast-path.md).
     fn pass(
         &mut self,
         cfg: &RunCfg,
@@ -912,37 +932,94 @@ impl Search<'_> {
     ) -> bool {
         let fixed = it.fixed;
         let mut changed = false;
+        // groups[fixed..fixed + ahead] are still to be revisited; the pairs after
+        // them took the revisited ones' places and fill the model's first `done` members.
+        let mut at = Revisits {
+            ahead: groups.len() - fixed,
+            done: it.start,
+        };
         for _ in 0..groups.len() - fixed {
             if groups.len() <= fixed {
                 break;
             }
-            let out = groups.remove(fixed);
-            // Released before the others are re-added: the scan fused into the
-            // last re-add is the replacement's, which may pick `out` again.
-            taken[out.cand] = false;
+            if at.ahead == 0 {
+                // Only after a drop: a pair that took a place comes round again.
+                at = Revisits {
+                    ahead: groups.len() - fixed,
+                    done: it.start,
+                };
+            }
+            self.revisit(cfg, groups, taken, it, &mut at, &mut changed);
+        }
+        if at.ahead > 0 {
+            // The pairs still ahead are not in the model: rebuild it in order.
             self.truncate(it.start);
-            // Re-add the others with their member sets (reordering keeps the
-            // span); a pair that became numerically dependent leaves.
-            let mut kept = Vec::with_capacity(groups.len());
-            let last = groups.len().saturating_sub(1);
-            for (j, g) in groups.drain(fixed..).enumerate() {
-                if let Some(e) = self.eval_fixed(g.cand, g.use_cos, g.use_sin) {
-                    // The replacement scan follows the last re-added pair.
-                    let scan = (fixed + j == last).then_some(&*taken);
-                    kept.push(self.add_pair_scanning(g.cand, e, scan));
-                } else {
-                    taken[g.cand] = false;
-                    it.dropped += 1;
-                    changed = true;
-                }
-            }
-            groups.extend(kept);
-            if let Some((i, e)) = self.replacement(cfg, &out, taken, it, &mut changed) {
-                groups.push(self.add_pair(i, e));
-                taken[i] = true;
-            }
+            let all = self.re_add(groups.drain(fixed..), taken, it, (&mut changed, false));
+            groups.extend(all);
         }
         changed
+    }
+
+    /// Revisit the front pair of `groups[fixed..]`: take it out, re-add the pairs
+    /// still ahead after the revisited ones, and put what replaces it (possibly
+    /// itself) at the end of the revisited ones and of `groups`.
+    fn revisit(
+        &mut self,
+        cfg: &RunCfg,
+        groups: &mut Vec<Group>,
+        taken: &mut [bool],
+        it: &mut Iterative,
+        at: &mut Revisits,
+        changed: &mut bool,
+    ) {
+        let fixed = it.fixed;
+        let out = groups.remove(fixed);
+        at.ahead -= 1;
+        // Released before the others are re-added: the scan fused into the
+        // last re-add is the replacement's, which may pick `out` again.
+        taken[out.cand] = false;
+        self.truncate(at.done);
+        let ahead = groups.drain(fixed..fixed + at.ahead);
+        let kept = self.re_add(ahead, taken, it, (changed, true));
+        at.ahead = kept.len();
+        groups.splice(fixed..fixed, kept);
+        let rep = self.replacement(cfg, &out, taken, it, changed);
+        self.truncate(at.done);
+        if let Some((i, e)) = rep {
+            // Fewer functions before it than in the fit that chose it: its
+            // functions stay independent, so its use flags still hold.
+            let g = self.add_pair(i, e);
+            groups.push(g);
+            taken[i] = true;
+            at.done += g.n_members();
+            self.release_checkpoints(it.start + 1);
+            self.checkpoint();
+        }
+    }
+
+    /// Re-add `pairs` with their member sets (reordering keeps the span), the
+    /// replacement scan fused into the last when `scan`; a pair that became
+    /// numerically dependent leaves. Returns the pairs kept.
+    fn re_add(
+        &mut self,
+        pairs: impl ExactSizeIterator<Item = Group>,
+        taken: &mut [bool],
+        it: &mut Iterative,
+        (changed, scan): (&mut bool, bool),
+    ) -> Vec<Group> {
+        let last = pairs.len().saturating_sub(1);
+        let mut kept = Vec::with_capacity(pairs.len());
+        for (j, g) in pairs.enumerate() {
+            if let Some(e) = self.eval_fixed(g.cand, g.use_cos, g.use_sin) {
+                let scan = (scan && j == last).then_some(&*taken);
+                kept.push(self.add_pair_scanning(g.cand, e, scan));
+            } else {
+                taken[g.cand] = false;
+                it.dropped += 1;
+                *changed = true;
+            }
+        }
+        kept
     }
 
     /// What takes the removed pair `out`'s place: a better candidate, itself, or nothing.
@@ -1131,7 +1208,17 @@ fn pair_step<const J: usize>(
     [c0, c1, s0, s1]
 }
 
-/// Book-keeping of the iterative passes.
+/// One iterative pass over the groups; returns whether anything changed.
+type PassFn = fn(&mut Search<'_>, &RunCfg, &mut Vec<Group>, &mut [bool], &mut Iterative) -> bool;
+
+/// Where an iterative pass stands: pairs still to revisit, and the members the
+/// revisited ones (and the fixed terms) fill at the front of the model.
+struct Revisits {
+    ahead: usize,
+    done: usize,
+}
+
+/// Bookkeeping of the iterative passes.
 struct Iterative {
     /// Groups fitted before the search (the constant under `ConstMode::First`), never revisited.
     fixed: usize,
@@ -1436,6 +1523,244 @@ mod tests {
             "{} members",
             a.members.len()
         );
+    }
+
+    /// The pass of main before the revisited pairs were kept at the front: every
+    /// revisit rebuilt the model from the fixed terms in the rotated order.
+    fn pass_rotating(
+        s: &mut Search<'_>,
+        cfg: &RunCfg,
+        groups: &mut Vec<Group>,
+        taken: &mut [bool],
+        it: &mut Iterative,
+    ) -> bool {
+        let fixed = it.fixed;
+        let mut changed = false;
+        for _ in 0..groups.len() - fixed {
+            if groups.len() <= fixed {
+                break;
+            }
+            let out = groups.remove(fixed);
+            taken[out.cand] = false;
+            s.truncate(it.start);
+            let kept = s.re_add(groups.drain(fixed..), taken, it, (&mut changed, true));
+            groups.extend(kept);
+            if let Some((i, e)) = s.replacement(cfg, &out, taken, it, &mut changed) {
+                groups.push(s.add_pair(i, e));
+                taken[i] = true;
+            }
+        }
+        changed
+    }
+
+    /// Correlations of `y` with every candidate's cos and sin, and mean(y²).
+    fn correlations(t: &Tables, cands: &[Cand], y: &[f64]) -> (Vec<f64>, Vec<f64>, f64) {
+        let (n, l) = (y.len(), t.l);
+        let corr = |tab: &[f64], k: usize| {
+            let s: f64 = y.iter().enumerate().map(|(i, v)| v * tab[k * i % l]).sum();
+            s / n as f64
+        };
+        let ycos = cands.iter().map(|c| corr(&t.cos, c.k)).collect();
+        let ysin = cands.iter().map(|c| corr(&t.sin, c.k)).collect();
+        (ycos, ysin, y.iter().map(|v| v * v).sum::<f64>() / n as f64)
+    }
+
+    /// A search on `y` (grid R = 4, every bin, this collinearity floor), handed to
+    /// `f` with the run settings of these tests: MAXFTA 5, the constant first, no
+    /// stopping rule but the term cap and negligible Q.
+    fn with_search<T>(
+        y: &[f64],
+        (passes, floor): (usize, f64),
+        f: impl FnOnce(&mut Search<'_>, &RunCfg) -> T,
+    ) -> T {
+        let t = TableCache::default().get(y.len(), 4);
+        let cands = every_bin(t.l);
+        let (ycos, ysin, ms) = correlations(&t, &cands, y);
+        let (shared, prior) = (SharedCross::new(cands.len(), 8), Prior::new(&t, &cands));
+        let mut scratch = Scratch::default();
+        let mut s = Search::new(
+            &t,
+            (&cands, &prior),
+            (&ycos, &ysin),
+            floor,
+            &shared,
+            &mut scratch,
+        );
+        let cfg = RunCfg {
+            n: y.len(),
+            mean_square: ms,
+            accept_q: 0.0,
+            max_terms: 5,
+            mse_ratio: None,
+            white_noise: false,
+            constant: ConstMode::First,
+            passes,
+        };
+        f(&mut s, &cfg)
+    }
+
+    /// The groups, the members' bits (D, C, α) and the coefficients' bits.
+    fn model_bits(s: &Search<'_>, groups: &[Group]) -> String {
+        let groups: Vec<_> = groups
+            .iter()
+            .map(|g| (g.cand, g.use_cos, g.use_sin))
+            .collect();
+        let members: Vec<_> = (s.members.iter())
+            .map(|m| {
+                (
+                    m.cand,
+                    m.sin,
+                    m.d.to_bits(),
+                    m.c.to_bits(),
+                    m.alpha.iter().map(|a| a.to_bits()).collect::<Vec<_>>(),
+                )
+            })
+            .collect();
+        let coef: Vec<u64> = s.coefficients().iter().map(|a| a.to_bits()).collect();
+        format!("{groups:?} {members:?} {coef:?}")
+    }
+
+    /// Run a search on `y` with `passes` iterative passes of `pass`: its model's
+    /// bits, its groups and its counts.
+    fn run_bits(
+        y: &[f64],
+        settings: (usize, f64),
+        pass: PassFn,
+    ) -> (String, Vec<Group>, RunCounts) {
+        with_search(y, settings, |s, cfg| {
+            let out = s.run_with(cfg, pass);
+            let counts = RunCounts {
+                replacements: out.replacements,
+                dropped: out.dropped,
+                passes: out.passes_run,
+            };
+            (model_bits(s, &out.groups), out.groups, counts)
+        })
+    }
+
+    /// The model's bits when `groups` (the constant first) are added in order from scratch.
+    fn rebuilt_bits(y: &[f64], floor: f64, groups: &[Group]) -> String {
+        with_search(y, (0, floor), |s, _| {
+            for g in groups {
+                // The use flags are all `add_pair` reads: the pair goes in as chosen.
+                let (use_cos, use_sin) = (g.use_cos, g.use_sin);
+                s.add_pair(
+                    g.cand,
+                    PairEval {
+                        q: 0.0,
+                        use_cos,
+                        use_sin,
+                    },
+                );
+            }
+            model_bits(s, groups)
+        })
+    }
+
+    /// What a run did besides its model.
+    #[derive(Debug, PartialEq)]
+    struct RunCounts {
+        replacements: usize,
+        dropped: usize,
+        passes: usize,
+    }
+
+    /// Two tones close enough together that the greedy search first takes the
+    /// bin between them, plus a third tone and a ramp.
+    fn side_pick_signal(n: usize, seed: u64) -> Vec<f64> {
+        let u = |k: u64| ((seed * 7919 + k * 104729) % 1000) as f64 / 1000.0;
+        let l = (4 * n) as f64;
+        let (f1, f2, f3) = (40.0 + 8.0 * u(1), 0.0, 150.0 + 40.0 * u(3));
+        let f2 = f2 + f1 + 5.0 + 2.0 * u(2);
+        (0..n)
+            .map(|i| {
+                let w = std::f64::consts::TAU * i as f64 / l;
+                (w * f1 + u(4)).cos()
+                    + (0.8 + 0.4 * u(5)) * (w * f2).sin()
+                    + 0.5 * (w * f3 + 1.0).cos()
+                    + 0.01 * i as f64 / n as f64
+            })
+            .collect()
+    }
+
+    /// Two grid tones `d` bins apart and nothing else: a side pick between them
+    /// explains nothing once both are in, so a pass drops it.
+    fn exact_tones(n: usize, k1: usize, d: usize, phase: f64) -> Vec<f64> {
+        let l = (4 * n) as f64;
+        let w = |k: usize, i: usize| std::f64::consts::TAU * (k * i) as f64 / l;
+        (0..n)
+            .map(|i| (w(k1, i) + phase).cos() + 0.9 * w(k1 + d, i).sin() + 0.25)
+            .collect()
+    }
+
+    /// Keeping the revisited pairs at the front of the model makes the same
+    /// decisions as rebuilding it in the rotated order, and ends every pass with
+    /// the model the rotation builds, to the bit, replacements included.
+    #[test]
+    fn a_pass_with_the_revisited_pairs_in_front_is_the_rotation_bit_for_bit() {
+        let mut replaced = 0;
+        for seed in 0..24 {
+            let y = side_pick_signal(120, seed);
+            for passes in [1, 3] {
+                let (a, _, ca) = run_bits(&y, (passes, 1e-4), |s, c, g, t, it| s.pass(c, g, t, it));
+                let (b, _, cb) = run_bits(&y, (passes, 1e-4), pass_rotating);
+                assert_eq!(ca, cb, "seed {seed}, {passes} passes");
+                assert_eq!(a, b, "seed {seed}, {passes} passes");
+                replaced += ca.replacements;
+            }
+        }
+        // The signals were made for the greedy search to take a side bin first.
+        assert!(replaced >= 10, "{replaced} replacements");
+        let mut dropped = 0;
+        for (k1, d, phase) in [
+            (40, 2, 0.0),
+            (40, 3, 0.5),
+            (61, 2, 1.0),
+            (30, 4, 2.0),
+            (50, 1, 0.2),
+        ] {
+            let y = exact_tones(120, k1, d, phase);
+            for passes in [1, 3] {
+                let (a, _, ca) = run_bits(&y, (passes, 1e-4), |s, c, g, t, it| s.pass(c, g, t, it));
+                let (b, _, cb) = run_bits(&y, (passes, 1e-4), pass_rotating);
+                assert_eq!(ca, cb, "tones at {k1}, {d} apart, {passes} passes");
+                assert_eq!(a, b, "tones at {k1}, {d} apart, {passes} passes");
+                dropped += ca.dropped;
+            }
+        }
+        // Both ways of a drop: a side pick the tones explain, and none left for the rotation to revisit.
+        assert!(dropped >= 5, "{dropped} pairs dropped");
+    }
+
+    /// With a collinearity floor of 1e-15 (the default is 1e-4) and more functions
+    /// than samples, the model takes functions that fit rounding noise, nearly
+    /// dependent on the others; a revisit's Q then rounds differently in the two
+    /// build orders and decisions may differ from the rotation's (10 of these 80
+    /// searches ended with another model when this test was written). What must hold
+    /// whatever the rounding: a pass ends with the model its groups give when added
+    /// in order from scratch, bit for bit, also after a pair re-added in the new
+    /// order turned out dependent (the paths where a pass revisits a pair twice and
+    /// rebuilds the model).
+    #[test]
+    fn a_pass_ends_with_its_groups_fitted_in_order() {
+        let mut dropped = 0;
+        for seed in 0..40u64 {
+            let n = 5 + (seed % 6) as usize;
+            let y: Vec<f64> = (0..n)
+                .map(|i| ((seed * 31 + i as u64) * 2654435761 % 1000) as f64 / 500.0 - 1.0)
+                .collect();
+            for passes in [1, 3] {
+                let (a, groups, ca) =
+                    run_bits(&y, (passes, 1e-15), |s, c, g, t, it| s.pass(c, g, t, it));
+                assert_eq!(
+                    a,
+                    rebuilt_bits(&y, 1e-15, &groups),
+                    "noise {seed}, {passes} passes"
+                );
+                dropped += ca.dropped;
+            }
+        }
+        assert!(dropped >= 10, "{dropped} pairs dropped");
     }
 
     /// The vectorised scan and arg-max must give the scalar `eval`'s Q to the
