@@ -208,6 +208,16 @@ impl Resid {
         }
     }
 
+    /// Become a copy of `src` in the vectors already held (the derived
+    /// `clone_from` would allocate five new ones).
+    fn copy_from(&mut self, src: &Resid) {
+        self.dd_c.clone_from(&src.dd_c);
+        self.dd_s.clone_from(&src.dd_s);
+        self.cc_c.clone_from(&src.cc_c);
+        self.cc_s.clone_from(&src.cc_s);
+        self.cs.clone_from(&src.cs);
+    }
+
     /// The five vectors, for reuse.
     fn into_bufs(self) -> [Vec<f64>; 5] {
         [self.dd_c, self.dd_s, self.cc_c, self.cc_s, self.cs]
@@ -653,20 +663,25 @@ impl<'a> Search<'a> {
     /// Drop every function from index `p` on, restoring the residuals; `p`
     /// must be a checkpoint (the later ones are forgotten).
     pub fn truncate(&mut self, p: usize) {
-        self.scan_ready = false;
         self.release_checkpoints(p + 1);
-        if p >= self.members.len() {
-            return;
-        }
-        let Some((sp, r)) = self.saved.last() else {
-            panic!("FOS search: truncate without a checkpoint");
+        self.rewind(p);
+    }
+
+    /// Drop every function from index `p` on and restore the residuals saved at
+    /// `p`, keeping the later checkpoints (they still hold for a model that grows
+    /// back with the same functions).
+    fn rewind(&mut self, p: usize) {
+        self.scan_ready = false;
+        self.drop_members(p);
+        let Some((_, r)) = self.saved.iter().rev().find(|(sp, _)| *sp == p) else {
+            panic!("FOS search: no checkpoint at {p} members");
         };
-        assert_eq!(
-            *sp, p,
-            "FOS search: truncate to a point other than a checkpoint"
-        );
-        self.resid.clone_from(r);
-        for m in self.members.drain(p..) {
+        self.resid.copy_from(r);
+    }
+
+    /// Drop every function from index `p` on, leaving the residuals as they are.
+    fn drop_members(&mut self, p: usize) {
+        for m in self.members.drain(p.min(self.members.len())..) {
             self.scratch.bufs.extend([m.colc, m.cols]);
         }
     }
@@ -910,6 +925,10 @@ impl Search<'_> {
             } else {
                 self.add_pair(i, e)
             });
+            if cfg.passes > 0 {
+                // A revisit that keeps its pair resumes from here (`Search::revisit`).
+                self.checkpoint();
+            }
         }
     }
 
@@ -922,7 +941,8 @@ impl Search<'_> {
     /// already revisited stay fitted first (behind a checkpoint), and only those
     /// still ahead are re-added after them. The others' span, and so every Q, is
     /// the same up to rounding; the model a pass ends with is built in the groups'
-    /// order, as the rotation builds it (docs/fos-fast-path.md).
+    /// order, as the rotation builds it. While every revisit keeps its pair, the
+    /// model's own functions and checkpoints are that prefix (docs/fos-fast-path.md).
     fn pass(
         &mut self,
         cfg: &RunCfg,
@@ -932,32 +952,55 @@ impl Search<'_> {
     ) -> bool {
         let fixed = it.fixed;
         let mut changed = false;
-        // groups[fixed..fixed + ahead] are still to be revisited; the pairs after
-        // them took the revisited ones' places and fill the model's first `done` members.
-        let mut at = Revisits {
-            ahead: groups.len() - fixed,
-            done: it.start,
-        };
+        let mut at = self.first_revisit(groups, it);
         for _ in 0..groups.len() - fixed {
             if groups.len() <= fixed {
                 break;
             }
             if at.ahead == 0 {
                 // Only after a drop: a pair that took a place comes round again.
-                at = Revisits {
-                    ahead: groups.len() - fixed,
-                    done: it.start,
-                };
+                self.break_tail(&mut at);
+                self.release_checkpoints(it.start + 1);
+                at.ahead = groups.len() - fixed;
+                at.done = it.start;
             }
-            self.revisit(cfg, groups, taken, it, &mut at, &mut changed);
+            self.revisit(cfg, (groups, taken), it, &mut at, &mut changed);
         }
+        self.recycle(&mut at.tail);
         if at.ahead > 0 {
             // The pairs still ahead are not in the model: rebuild it in order.
             self.truncate(it.start);
             let all = self.re_add(groups.drain(fixed..), taken, it, (&mut changed, false));
             groups.extend(all);
+        } else {
+            self.rewind(at.done);
         }
         changed
+    }
+
+    /// Where a pass starts: every pair ahead and, if a checkpoint ends each of
+    /// them, the model's own functions as the tail the revisits take back.
+    fn first_revisit(&mut self, groups: &[Group], it: &Iterative) -> Revisits {
+        let mut ends = vec![it.start];
+        for g in &groups[it.fixed..] {
+            ends.push(ends[ends.len() - 1] + g.n_members());
+        }
+        let saved = self.saved.iter().map(|(sp, _)| *sp);
+        let intact = saved.eq(ends.iter().copied()) && ends[ends.len() - 1] == self.members.len();
+        if !intact {
+            self.release_checkpoints(it.start + 1);
+        }
+        let mut tail = self.members.split_off(it.start);
+        tail.reverse();
+        if !intact {
+            self.recycle(&mut tail);
+        }
+        Revisits {
+            ahead: groups.len() - it.fixed,
+            done: it.start,
+            intact,
+            tail,
+        }
     }
 
     /// Revisit the front pair of `groups[fixed..]`: take it out, re-add the pairs
@@ -966,8 +1009,7 @@ impl Search<'_> {
     fn revisit(
         &mut self,
         cfg: &RunCfg,
-        groups: &mut Vec<Group>,
-        taken: &mut [bool],
+        (groups, taken): (&mut Vec<Group>, &mut [bool]),
         it: &mut Iterative,
         at: &mut Revisits,
         changed: &mut bool,
@@ -978,22 +1020,66 @@ impl Search<'_> {
         // Released before the others are re-added: the scan fused into the
         // last re-add is the replacement's, which may pick `out` again.
         taken[out.cand] = false;
-        self.truncate(at.done);
-        let ahead = groups.drain(fixed..fixed + at.ahead);
-        let kept = self.re_add(ahead, taken, it, (changed, true));
+        self.rewind(at.done);
+        let kept = self.re_add(
+            groups.drain(fixed..fixed + at.ahead),
+            taken,
+            it,
+            (changed, true),
+        );
+        if kept.len() < at.ahead {
+            self.break_tail(at);
+        }
         at.ahead = kept.len();
         groups.splice(fixed..fixed, kept);
         let rep = self.replacement(cfg, &out, taken, it, changed);
-        self.truncate(at.done);
-        if let Some((i, e)) = rep {
+        self.drop_members(at.done);
+        let Some((i, e)) = rep else {
+            self.break_tail(at);
+            return;
+        };
+        let g = Group {
+            cand: i,
+            use_cos: e.use_cos,
+            use_sin: e.use_sin,
+        };
+        let (n, same) = (
+            g.n_members(),
+            (i, e.use_cos, e.use_sin) == (out.cand, out.use_cos, out.use_sin),
+        );
+        if at.intact && same && at.tail.last().is_some_and(|m| m.cand == i) {
+            // The same pair on the same functions before it: the model's own
+            // functions, with the checkpoint after them.
+            let back = at.tail.len() - n;
+            self.members.extend(at.tail.drain(back..).rev());
+        } else {
+            self.break_tail(at);
+            self.rewind(at.done);
             // Fewer functions before it than in the fit that chose it: its
             // functions stay independent, so its use flags still hold.
-            let g = self.add_pair(i, e);
-            groups.push(g);
-            taken[i] = true;
-            at.done += g.n_members();
-            self.release_checkpoints(it.start + 1);
+            self.add_pair(i, e);
             self.checkpoint();
+        }
+        groups.push(g);
+        taken[i] = true;
+        at.done += n;
+    }
+
+    /// The model's own functions no longer follow the revisited pairs: give them
+    /// back, with the checkpoints after the revisited ones.
+    fn break_tail(&mut self, at: &mut Revisits) {
+        if at.intact {
+            at.intact = false;
+            self.release_checkpoints(at.done + 1);
+            let mut tail = std::mem::take(&mut at.tail);
+            self.recycle(&mut tail);
+        }
+    }
+
+    /// Give removed members' columns back to the scratch.
+    fn recycle(&mut self, members: &mut Vec<Member>) {
+        for m in members.drain(..) {
+            self.scratch.bufs.extend([m.colc, m.cols]);
         }
     }
 
@@ -1216,6 +1302,10 @@ type PassFn = fn(&mut Search<'_>, &RunCfg, &mut Vec<Group>, &mut [bool], &mut It
 struct Revisits {
     ahead: usize,
     done: usize,
+    /// The model's functions after the revisited ones, last first, with a
+    /// checkpoint after each of their pairs: the pass has kept every pair so far.
+    intact: bool,
+    tail: Vec<Member>,
 }
 
 /// Bookkeeping of the iterative passes.
