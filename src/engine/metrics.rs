@@ -25,7 +25,15 @@ pub struct EpochError {
 
 /// An angle difference wrapped to (−π, π], so 359° against 1° reads as −2°.
 pub fn wrap_angle(a: f64) -> f64 {
-    let w = a.rem_euclid(std::f64::consts::TAU);
+    use std::f64::consts::TAU;
+    // A difference of two wrapped angles lies in (−2π, 2π), where the remainder
+    // `rem_euclid` takes is exact and a itself, so only its sign step is left: the
+    // same bits without a call to fmod, twice an epoch in the metric pass.
+    let w = if a.abs() < TAU {
+        if a < 0.0 { a + TAU } else { a }
+    } else {
+        a.rem_euclid(TAU)
+    };
     if w > std::f64::consts::PI {
         w - std::f64::consts::TAU
     } else {
@@ -347,6 +355,7 @@ pub fn win_rate(a: &[f64], b: &[f64]) -> f64 {
 mod tests {
     use super::*;
     use nalgebra::{Matrix3, Vector3};
+    use std::f64::consts::{PI, TAU};
 
     fn state(lat: f64, lon: f64) -> NavState {
         NavState {
@@ -416,6 +425,25 @@ mod tests {
         assert!((err.roll_rad - 0.002).abs() < 1e-12);
         assert!((err.pitch_rad + 0.003).abs() < 1e-12);
         assert!((wrap_angle(-3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+    }
+
+    proptest::proptest! {
+        /// The short path gives `rem_euclid`'s bits, at the edges too.
+        #[test]
+        fn wrap_angle_is_the_rem_euclid_wrap(
+            a in proptest::prop_oneof![
+                -7.0f64..7.0,
+                proptest::num::f64::ANY,
+                proptest::sample::select(vec![
+                    0.0, -0.0, TAU, -TAU, PI, -PI, TAU.next_down(), (-TAU).next_up(),
+                    1e-300, -1e-300, -f64::MIN_POSITIVE,
+                ]),
+            ]
+        ) {
+            let w = a.rem_euclid(TAU);
+            let want = if w > PI { w - TAU } else { w };
+            proptest::prop_assert_eq!(wrap_angle(a).to_bits(), want.to_bits(), "{}", a);
+        }
     }
 
     #[test]
