@@ -1783,42 +1783,47 @@ mod tests {
             .collect()
     }
 
+    /// Runs on `y` with 1 and 3 passes, against the rotation, bit for bit; their counts.
+    fn same_as_rotation(y: &[f64], what: &str) -> Vec<RunCounts> {
+        let mut counts = Vec::new();
+        for passes in [1, 3] {
+            let (a, _, ca) = run_bits(y, (passes, 1e-4), |s, c, g, t, it| s.pass(c, g, t, it));
+            let (b, _, cb) = run_bits(y, (passes, 1e-4), pass_rotating);
+            assert_eq!(ca, cb, "{what}, {passes} passes");
+            assert_eq!(a, b, "{what}, {passes} passes");
+            counts.push(ca);
+        }
+        counts
+    }
+
     /// Keeping the revisited pairs at the front of the model makes the same
     /// decisions as rebuilding it in the rotated order, and ends every pass with
-    /// the model the rotation builds, to the bit, replacements included.
+    /// the model the rotation builds, to the bit, replacements and drops included.
     #[test]
     fn a_pass_with_the_revisited_pairs_in_front_is_the_rotation_bit_for_bit() {
-        let mut replaced = 0;
-        for seed in 0..24 {
-            let y = side_pick_signal(120, seed);
-            for passes in [1, 3] {
-                let (a, _, ca) = run_bits(&y, (passes, 1e-4), |s, c, g, t, it| s.pass(c, g, t, it));
-                let (b, _, cb) = run_bits(&y, (passes, 1e-4), pass_rotating);
-                assert_eq!(ca, cb, "seed {seed}, {passes} passes");
-                assert_eq!(a, b, "seed {seed}, {passes} passes");
-                replaced += ca.replacements;
-            }
-        }
+        let side_picks = (0..24).flat_map(|seed| {
+            same_as_rotation(&side_pick_signal(120, seed), &format!("seed {seed}"))
+        });
+        let replaced: usize = side_picks.map(|c| c.replacements).sum();
         // The signals were made for the greedy search to take a side bin first.
         assert!(replaced >= 10, "{replaced} replacements");
-        let mut dropped = 0;
-        for (k1, d, phase) in [
+        let tones = [
             (40, 2, 0.0),
             (40, 3, 0.5),
             (61, 2, 1.0),
             (30, 4, 2.0),
             (50, 1, 0.2),
-        ] {
-            let y = exact_tones(120, k1, d, phase);
-            for passes in [1, 3] {
-                let (a, _, ca) = run_bits(&y, (passes, 1e-4), |s, c, g, t, it| s.pass(c, g, t, it));
-                let (b, _, cb) = run_bits(&y, (passes, 1e-4), pass_rotating);
-                assert_eq!(ca, cb, "tones at {k1}, {d} apart, {passes} passes");
-                assert_eq!(a, b, "tones at {k1}, {d} apart, {passes} passes");
-                dropped += ca.dropped;
-            }
-        }
-        // Both ways of a drop: a side pick the tones explain, and none left for the rotation to revisit.
+        ];
+        let dropped: usize = (tones.iter())
+            .flat_map(|&(k1, d, phase)| {
+                same_as_rotation(
+                    &exact_tones(120, k1, d, phase),
+                    &format!("tones at {k1}, {d} apart"),
+                )
+            })
+            .map(|c| c.dropped)
+            .sum();
+        // Once both tones are in, a side pick between them explains nothing and leaves.
         assert!(dropped >= 5, "{dropped} pairs dropped");
     }
 
