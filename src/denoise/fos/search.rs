@@ -138,9 +138,9 @@ pub(crate) struct Search<'a> {
     floor: f64,
     resid: Resid,
     /// Residuals saved when the model had `.0` members, restored by [`Search::truncate`],
-    /// in increasing member count: the end of the fixed terms and, during an
-    /// iterative pass, the end of the pairs it has already revisited. Two copies
-    /// replace a snapshot per added function.
+    /// in increasing member count: the end of the fixed terms and, when iterative
+    /// passes follow, the end of each pair (the greedy search's, then those a pass
+    /// puts in front). One copy per pair replaces a snapshot per added function.
     saved: Vec<(usize, Resid)>,
     /// Raw cross products mean(p_m p_f) for all m (cos half, then sin half) per
     /// function f at index 2f + sin: pure in f, and iterative passes re-add the
