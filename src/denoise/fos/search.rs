@@ -120,6 +120,13 @@ impl Scratch {
         v.extend_from_slice(src);
         v
     }
+
+    /// Keep the columns of members leaving a model for later ones.
+    fn take_back(&mut self, members: impl IntoIterator<Item = Member>) {
+        for m in members {
+            self.bufs.extend([m.colc, m.cols]);
+        }
+    }
 }
 
 /// Candidates, their correlations with y and the Gram–Schmidt state.
@@ -168,9 +175,7 @@ impl Drop for Search<'_> {
         for (_, r) in self.saved.drain(..) {
             sc.bufs.extend(r.into_bufs());
         }
-        for m in self.members.drain(..) {
-            sc.bufs.extend([m.colc, m.cols]);
-        }
+        sc.take_back(self.members.drain(..));
         sc.bufs.push(std::mem::take(&mut self.qbuf));
         let mut cross = std::mem::take(&mut self.cross);
         for key in self.cross_used.drain(..) {
@@ -681,9 +686,8 @@ impl<'a> Search<'a> {
 
     /// Drop every function from index `p` on, leaving the residuals as they are.
     fn drop_members(&mut self, p: usize) {
-        for m in self.members.drain(p.min(self.members.len())..) {
-            self.scratch.bufs.extend([m.colc, m.cols]);
-        }
+        let p = p.min(self.members.len());
+        self.scratch.take_back(self.members.drain(p..));
     }
 
     /// Weights a_m of the original expansion (eqs. 18–19), one per member.
@@ -966,7 +970,7 @@ impl Search<'_> {
             }
             self.revisit(cfg, (groups, taken), it, &mut at, &mut changed);
         }
-        self.recycle(&mut at.tail);
+        self.scratch.take_back(at.tail);
         if at.ahead > 0 {
             // The pairs still ahead are not in the model: rebuild it in order.
             self.truncate(it.start);
@@ -986,19 +990,16 @@ impl Search<'_> {
             ends.push(ends[ends.len() - 1] + g.n_members());
         }
         let saved = self.saved.iter().map(|(sp, _)| *sp);
-        let intact = saved.eq(ends.iter().copied()) && ends[ends.len() - 1] == self.members.len();
-        if !intact {
-            self.release_checkpoints(it.start + 1);
-        }
+        let intact = saved.eq(ends.iter().copied()) && ends.last() == Some(&self.members.len());
         let mut tail = self.members.split_off(it.start);
         tail.reverse();
         if !intact {
-            self.recycle(&mut tail);
+            self.release_checkpoints(it.start + 1);
+            self.scratch.take_back(tail.drain(..));
         }
         Revisits {
             ahead: groups.len() - it.fixed,
             done: it.start,
-            intact,
             tail,
         }
     }
@@ -1047,7 +1048,7 @@ impl Search<'_> {
             g.n_members(),
             (i, e.use_cos, e.use_sin) == (out.cand, out.use_cos, out.use_sin),
         );
-        if at.intact && same && at.tail.last().is_some_and(|m| m.cand == i) {
+        if same && at.tail.last().is_some_and(|m| m.cand == i) {
             // The same pair on the same functions before it: the model's own
             // functions, with the checkpoint after them.
             let back = at.tail.len() - n;
@@ -1068,18 +1069,9 @@ impl Search<'_> {
     /// The model's own functions no longer follow the revisited pairs: give them
     /// back, with the checkpoints after the revisited ones.
     fn break_tail(&mut self, at: &mut Revisits) {
-        if at.intact {
-            at.intact = false;
+        if !at.tail.is_empty() {
             self.release_checkpoints(at.done + 1);
-            let mut tail = std::mem::take(&mut at.tail);
-            self.recycle(&mut tail);
-        }
-    }
-
-    /// Give removed members' columns back to the scratch.
-    fn recycle(&mut self, members: &mut Vec<Member>) {
-        for m in members.drain(..) {
-            self.scratch.bufs.extend([m.colc, m.cols]);
+            self.scratch.take_back(at.tail.drain(..));
         }
     }
 
@@ -1303,8 +1295,8 @@ struct Revisits {
     ahead: usize,
     done: usize,
     /// The model's functions after the revisited ones, last first, with a
-    /// checkpoint after each of their pairs: the pass has kept every pair so far.
-    intact: bool,
+    /// checkpoint after each of their pairs; empty once the pass has not kept a
+    /// pair (or a pair left), so every later one is added anew.
     tail: Vec<Member>,
 }
 
