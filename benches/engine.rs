@@ -1,6 +1,7 @@
 //! Monte Carlo throughput on the paper's 120 s scenario (NSY + WDN + FOS):
 //! one run at a time on one thread (beside the same scenario with NSY alone, so the
-//! de-noisers' share is a ratio measured in one run), and a batch of runs on all threads.
+//! de-noisers' share is a ratio measured in one run) and on all threads, and a batch of
+//! runs on all threads.
 
 use std::path::Path;
 
@@ -21,21 +22,25 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("engine_paper_120s");
     g.sample_size(10);
     g.throughput(Throughput::Elements(1));
-    for (name, p) in [
-        ("one_run_one_thread", &p),
-        ("one_run_one_thread_raw_only", &raw_only),
+    // A run's methods and segments go to the pool's threads: "one thread" is a pool of one.
+    let one = pool(Some(1));
+    let pool = pool(None);
+    let threads = pool.current_num_threads();
+    for (name, p, pool) in [
+        ("one_run_one_thread".to_string(), &p, &one),
+        ("one_run_one_thread_raw_only".to_string(), &raw_only, &one),
+        (format!("one_run_{threads}_threads"), &p, &pool),
     ] {
         let mut run = 0u64;
         g.bench_function(name, |b| {
             b.iter(|| {
                 run += 1;
-                p.run(seed, run).unwrap()
+                pool.install(|| p.run(seed, run)).unwrap()
             })
         });
     }
     let batch = 32u64;
     g.throughput(Throughput::Elements(batch));
-    let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
     g.bench_function(
         format!("batch_{batch}_runs_{}_threads", pool.current_num_threads()),
         |b| {
@@ -50,6 +55,17 @@ fn bench(c: &mut Criterion) {
         },
     );
     g.finish();
+}
+
+/// A pool of `threads` threads, or of one per core.
+fn pool(threads: Option<usize>) -> rayon::ThreadPool {
+    let b = rayon::ThreadPoolBuilder::new();
+    match threads {
+        Some(t) => b.num_threads(t),
+        None => b,
+    }
+    .build()
+    .unwrap()
 }
 
 /// The paper scenario with its first method (NSY, raw) alone: the methods after it,
@@ -76,6 +92,7 @@ fn bench_compensation(c: &mut Criterion) {
     let text = std::fs::read_to_string(&path).unwrap();
     let nav = compensated(&text);
     assert_eq!(nav.matches("compensate = \"nav\"").count(), 2);
+    let one = pool(Some(1));
     let mut g = c.benchmark_group("engine_paper_120s_compensation");
     g.sample_size(10);
     g.throughput(Throughput::Elements(1));
@@ -87,7 +104,7 @@ fn bench_compensation(c: &mut Criterion) {
         g.bench_function(format!("one_run_one_thread_compensate_{name}"), |b| {
             b.iter(|| {
                 run += 1;
-                p.run(seed, run % 64).unwrap()
+                one.install(|| p.run(seed, run % 64)).unwrap()
             })
         });
     }

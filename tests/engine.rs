@@ -463,9 +463,9 @@ fn series_written_in_parts_merge_to_the_bytes_of_whole_files() {
 
 #[test]
 fn a_kept_run_whose_series_cannot_be_written_fails_with_that_error_and_leaves_no_series() {
-    // A kept run's series are written on a thread of their own: when that thread cannot
-    // write, the run stops with its error (not a bare "writer stopped"), and no part of
-    // the run's series, written or half-written, is left for a later merge to read.
+    // A kept run's series are written as each method makes them: when a file cannot be
+    // written, the run stops with that file's error, and no part of the run's series,
+    // written or half-written, is left for a later merge to read.
     use insbench::engine::runner::{SERIES_TABLES, TABLES};
     let dir = tempfile::tempdir().unwrap();
     let fos = "[[method]]\nlabel = \"F\"\nkind = \"fos\"\nsegmentation = { segment_s = 1.0 }\n\
@@ -547,6 +547,20 @@ fn a_folder_with_the_earlier_one_series_file_per_run_merges_to_the_same_bytes() 
     );
 }
 
+/// Methods whose pieces differ: blocks for raw, segments of two lengths, the whole
+/// series for overlapping segments and for a compensated method.
+const STEP_METHODS: [&str; 5] = [
+    "[[method]]\nlabel = \"NSY\"\nkind = \"raw\"\n",
+    "[[method]]\nlabel = \"W\"\nkind = \"wavelet\"\nsegmentation = { segment_s = 5.0 }\n\
+     params = { wavelet = \"db3\", level = 3, threshold = \"rigrsure\", mode = \"soft\", rescaling = \"one\" }\n",
+    "[[method]]\nlabel = \"F\"\nkind = \"fos\"\nsegmentation = { segment_s = 7.0 }\n\
+     params = { band_hz = [0.0, 0.6] }\n",
+    "[[method]]\nlabel = \"MA\"\nkind = \"moving_average\"\n\
+     segmentation = { segment_s = 6.0, overlap_s = 1.0 }\nparams = { window_s = 0.5 }\n",
+    "[[method]]\nlabel = \"C\"\nkind = \"moving_average\"\ncompensate = \"nav\"\n\
+     segmentation = { segment_s = 4.0 }\nparams = { window_s = 0.5 }\n",
+];
+
 #[test]
 fn methods_computed_in_step_give_the_bits_each_gives_alone() {
     // A run advances every method on the same noise piece by piece, and the pieces
@@ -554,30 +568,19 @@ fn methods_computed_in_step_give_the_bits_each_gives_alone() {
     // segments and for a compensated method. None may change another's bits.
     use insbench::engine::Prepared;
     use insbench::scenario::Scenario;
-    let methods = [
-        "[[method]]\nlabel = \"NSY\"\nkind = \"raw\"\n",
-        "[[method]]\nlabel = \"W\"\nkind = \"wavelet\"\nsegmentation = { segment_s = 5.0 }\n\
-         params = { wavelet = \"db3\", level = 3, threshold = \"rigrsure\", mode = \"soft\", rescaling = \"one\" }\n",
-        "[[method]]\nlabel = \"F\"\nkind = \"fos\"\nsegmentation = { segment_s = 7.0 }\n\
-         params = { band_hz = [0.0, 0.6] }\n",
-        "[[method]]\nlabel = \"MA\"\nkind = \"moving_average\"\n\
-         segmentation = { segment_s = 6.0, overlap_s = 1.0 }\nparams = { window_s = 0.5 }\n",
-        "[[method]]\nlabel = \"C\"\nkind = \"moving_average\"\ncompensate = \"nav\"\n\
-         segmentation = { segment_s = 4.0 }\nparams = { window_s = 0.5 }\n",
-    ];
     let prepared = |dir: &Path, m: &str| {
         std::fs::create_dir_all(dir).unwrap();
         let s = common::small_scenario(dir, 4, 4, m);
         Prepared::new(Scenario::load(&s).unwrap()).unwrap()
     };
     let dir = tempfile::tempdir().unwrap();
-    let all = prepared(&dir.path().join("all"), &methods.concat());
+    let all = prepared(&dir.path().join("all"), &STEP_METHODS.concat());
     let seed = all.scenario.seed;
     // Run 3 keeps its series, run 1 does not.
     for run in [1, 3] {
         let together = all.run(seed, run).unwrap();
-        assert_eq!(together.methods.len(), methods.len());
-        for (mi, m) in methods.iter().enumerate() {
+        assert_eq!(together.methods.len(), STEP_METHODS.len());
+        for (mi, m) in STEP_METHODS.iter().enumerate() {
             let alone = prepared(&dir.path().join(format!("m{mi}")), m)
                 .run(seed, run)
                 .unwrap();
@@ -592,6 +595,41 @@ fn methods_computed_in_step_give_the_bits_each_gives_alone() {
             assert_eq!(bits(t), bits(a), "run {run}, method {mi}");
             assert_eq!(t.series.is_some(), run == 3);
         }
+    }
+}
+
+#[test]
+fn a_run_on_one_thread_and_on_four_gives_the_same_bits() {
+    // Within a run the methods advance on the pool's threads at once and their segments
+    // are made in parallel, then taken in order: the thread count must not show.
+    use insbench::engine::Prepared;
+    use insbench::scenario::Scenario;
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 4, 4, &STEP_METHODS.concat());
+    let p = Prepared::new(Scenario::load(&s).unwrap()).unwrap();
+    let seed = p.scenario.seed;
+    let in_pool = |threads: usize, run: u64| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let o = pool.install(|| p.run(seed, run)).unwrap();
+        // Debug prints every float in its shortest round-trip form: equal text, equal bits.
+        o.methods
+            .iter()
+            .map(|r| {
+                format!(
+                    "{:?} {:?} {:?} {:?} {:?} {:?}",
+                    r.whole, r.outages, r.rmse, r.fos_terms, r.kf, r.series
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    // Run 3 keeps its series, run 1 does not.
+    for run in [1, 3] {
+        let one = in_pool(1, run);
+        assert_eq!(one.len(), STEP_METHODS.len());
+        assert_eq!(one, in_pool(4, run), "run {run}");
     }
 }
 

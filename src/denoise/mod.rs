@@ -22,7 +22,7 @@ use crate::axis::Axis;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
 pub use compensate::{Compensate, NavFrame};
-pub use pieces::{BLOCK_SAMPLES, Pieces};
+pub use pieces::{BLOCK_SAMPLES, Piece, Pieces};
 pub use segment::{LastSegment, Segmentation};
 
 /// Per-segment diagnostics a method reports.

@@ -23,6 +23,26 @@ enum Kind {
     Whole,
 }
 
+/// One piece made by [`Pieces::compute`], waiting to be recorded.
+#[derive(Debug)]
+pub struct Piece {
+    /// Its samples `(a, b)`.
+    at: (usize, usize),
+    /// Its output, per axis.
+    out: [Vec<f64>; 6],
+    /// Each axis' segment detail (a piece of segments).
+    details: [Option<SegmentDetail>; 6],
+    /// Each axis' segment reports (the whole series).
+    whole: Vec<Vec<SegmentReport>>,
+}
+
+impl Piece {
+    /// Its first sample.
+    pub fn start(&self) -> usize {
+        self.at.0
+    }
+}
+
 /// The pieces of one method's output over an `n`-sample series and its reports so far.
 #[derive(Debug, Clone)]
 pub struct Pieces {
@@ -73,28 +93,72 @@ impl Pieces {
 
     /// Make the next piece from its input samples `x` (the six axes, samples `a..b`).
     pub fn make(&mut self, m: &AxisMethods, x: [&[f64]; 6]) -> Result<[Vec<f64>; 6]> {
-        let (a, b) = self.next_piece().expect("make called after the last piece");
+        let at = self.next_piece().expect("make called after the last piece");
+        let piece = self.compute(m, at, x)?;
+        Ok(self.record(piece))
+    }
+
+    /// The pieces from the next one on that end at or before sample `hi`.
+    pub fn ready(&self, hi: usize) -> &[(usize, usize)] {
+        let rest = &self.pieces[self.next..];
+        &rest[..rest.partition_point(|&(_, b)| b <= hi)]
+    }
+
+    /// Piece `(a, b)` made from its input `x`, not yet recorded: it depends on its
+    /// input alone, so pieces may be computed on several threads, then recorded in order.
+    pub fn compute(
+        &self,
+        m: &AxisMethods,
+        (a, b): (usize, usize),
+        x: [&[f64]; 6],
+    ) -> Result<Piece> {
         let mut out: [Vec<f64>; 6] = Default::default();
+        let mut details: [Option<SegmentDetail>; 6] = Default::default();
+        let mut whole: Vec<Vec<SegmentReport>> = Vec::new();
         for axis in Axis::ALL {
             let (i, d) = (axis.index(), &m.per_axis[axis.index()]);
             if self.kind == Kind::Whole {
                 let w = d.denoise(x[i], self.fs_hz, &m.segmentation)?;
                 out[i] = w.signal;
-                self.reports[i] = w.segments;
+                whole.push(w.segments);
                 continue;
             }
             let (y, detail) = segment::checked(x[i], |s| d.denoise_segment(s, self.fs_hz))?;
             out[i] = y;
-            if self.kind == Kind::Segments {
-                self.reports[i].push(SegmentReport {
+            details[i] = Some(detail);
+        }
+        Ok(Piece {
+            at: (a, b),
+            out,
+            details,
+            whole,
+        })
+    }
+
+    /// Record the next piece, made by [`Pieces::compute`]: its reports join the others
+    /// in order; returns its output.
+    pub fn record(&mut self, p: Piece) -> [Vec<f64>; 6] {
+        debug_assert_eq!(
+            self.next_piece(),
+            Some(p.at),
+            "pieces recorded out of order"
+        );
+        let (a, b) = p.at;
+        if self.kind == Kind::Whole {
+            for (r, w) in self.reports.iter_mut().zip(p.whole) {
+                *r = w;
+            }
+        } else if self.kind == Kind::Segments {
+            for (r, detail) in self.reports.iter_mut().zip(p.details) {
+                r.push(SegmentReport {
                     start: a,
                     len: b - a,
-                    detail,
+                    detail: detail.expect("a segment piece has every axis' detail"),
                 });
             }
         }
         self.next += 1;
-        Ok(out)
+        p.out
     }
 
     /// The segment reports of every axis not yet drained, once all pieces are made.

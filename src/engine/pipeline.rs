@@ -4,14 +4,16 @@
 //! method's output or series is held whole (docs/store.md); a method compensated with a
 //! navigation state is the exception, made over the whole series at once.
 //!
-//! Each method does the same operations in the same order as it would alone, so the
-//! results do not depend on the interleaving.
+//! The methods advance side by side on the pool's threads, and a method's segments
+//! are de-noised in parallel and then taken in order. Each method does the same
+//! operations in the same order as it would alone, so the results depend neither on
+//! the interleaving nor on the threads.
 
 use super::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut, Series, SeriesPart};
 use super::runner::{
     FosTerms, KfStats, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS,
 };
-use crate::denoise::{Compensate, NavFrame, Pieces, compensate};
+use crate::denoise::{Compensate, NavFrame, Piece, Pieces, compensate};
 use crate::engine::metrics::RmseAcc;
 use crate::engine::refwindow::{RefSource, RefView};
 use crate::error::Result;
@@ -19,6 +21,7 @@ use crate::imu::ImuSeries;
 use crate::kf;
 use crate::nav::NavState;
 use crate::sensors::Noise;
+use rayon::prelude::*;
 
 /// What every method of one run shares.
 struct RunCtx<'a> {
@@ -195,57 +198,49 @@ impl<'a> MethodStream<'a> {
         }
     }
 
+    /// Whether the method is made piece by piece (and so may advance beside the others).
+    fn in_pieces(&self) -> bool {
+        matches!(self.state, State::Pieces { .. })
+    }
+
     /// Make every piece the noise made so far allows; finish when all are made (`r`
-    /// holds the reference as far as the noise).
-    fn advance(
+    /// holds the reference as far as the noise). Methods in pieces read `win` only, so
+    /// they may advance on several threads at once, sharing `sink`.
+    fn advance_pieces(
         &mut self,
         c: &'a RunCtx<'a>,
-        win: &mut NoiseWindow,
+        win: &NoiseWindow,
         r: &RefView,
-        sink: &mut Option<&mut SeriesSink>,
+        sink: Option<&SeriesSink>,
     ) -> Result<()> {
         let (mi, m) = (self.mi, &c.p.methods[self.mi]);
         let kept = &mut self.kept;
-        let mut to_out = |part: SeriesPart<'_>| match (sink.as_deref_mut(), kept.as_mut()) {
-            (Some(sink), _) => sink(mi, part),
-            (None, Some(k)) => {
-                k.push(part);
-                Ok(())
-            }
-            (None, None) => Ok(()),
-        };
+        let mut to_out = |part: SeriesPart<'_>| to_sink(sink, kept, mi, part);
         let mut out: Option<&mut PartOut> = if c.keep { Some(&mut to_out) } else { None };
-        match &mut self.state {
-            State::Pieces {
-                pieces,
-                nav,
-                rmse,
-                terms,
-            } => {
-                while let Some((a, b)) = pieces.next_piece().filter(|&(_, b)| b <= win.hi()) {
-                    let y = pieces.make(m, win.slice(a, b))?;
-                    terms.take_reports(pieces)?;
-                    let block = std::array::from_fn(|i| y[i].as_slice());
-                    c.take((a, block), r, nav, rmse, out.as_deref_mut())?;
-                }
-                if pieces.next_piece().is_some() {
-                    return Ok(());
-                }
-            }
-            State::Whole => {
-                if win.hi() < c.n {
-                    return Ok(());
-                }
-                let held = c.source.held().ok_or_else(|| {
-                    crate::error::Error::Internal(
-                        "a compensated method without the whole reference".into(),
-                    )
-                })?;
-                let run = win.with_series(&held.imu, |noisy| whole(c, mi, noisy, r, out))?;
-                self.state = State::Done(run);
-                return Ok(());
-            }
-            State::Done(_) => return Ok(()),
+        let State::Pieces {
+            pieces,
+            nav,
+            rmse,
+            terms,
+        } = &mut self.state
+        else {
+            return Ok(());
+        };
+        // The pieces the noise allows, made on the pool's threads and then taken in
+        // order; the first error in order is the one returned.
+        let made: Vec<Result<Piece>> = (pieces.ready(win.hi()).par_iter())
+            .map(|&(a, b)| pieces.compute(m, (a, b), win.slice(a, b)))
+            .collect();
+        for piece in made {
+            let piece = piece?;
+            let a = piece.start();
+            let y = pieces.record(piece);
+            terms.take_reports(pieces)?;
+            let block = std::array::from_fn(|i| y[i].as_slice());
+            c.take((a, block), r, nav, rmse, out.as_deref_mut())?;
+        }
+        if pieces.next_piece().is_some() {
+            return Ok(());
         }
         let State::Pieces {
             nav, rmse, terms, ..
@@ -254,6 +249,30 @@ impl<'a> MethodStream<'a> {
             unreachable!("a method making pieces")
         };
         let run = finished(nav, rmse, terms, out)?;
+        self.state = State::Done(run);
+        Ok(())
+    }
+
+    /// Make a compensated method once all the noise is made (`r` views the reference
+    /// whole then).
+    fn advance_whole(
+        &mut self,
+        c: &'a RunCtx<'a>,
+        win: &mut NoiseWindow,
+        r: &RefView,
+        sink: Option<&SeriesSink>,
+    ) -> Result<()> {
+        if !matches!(self.state, State::Whole) || win.hi() < c.n {
+            return Ok(());
+        }
+        let mi = self.mi;
+        let kept = &mut self.kept;
+        let mut to_out = |part: SeriesPart<'_>| to_sink(sink, kept, mi, part);
+        let out: Option<&mut PartOut> = if c.keep { Some(&mut to_out) } else { None };
+        let held = c.source.held().ok_or_else(|| {
+            crate::error::Error::Internal("a compensated method without the whole reference".into())
+        })?;
+        let run = win.with_series(&held.imu, |noisy| whole(c, mi, noisy, r, out))?;
         self.state = State::Done(run);
         Ok(())
     }
@@ -268,6 +287,44 @@ impl<'a> MethodStream<'a> {
             _ => unreachable!("the run loop ends when every method is done"),
         }
     }
+}
+
+/// Hand a piece of method `mi`'s series to the sink, or keep it when there is none.
+fn to_sink(
+    sink: Option<&SeriesSink>,
+    kept: &mut Option<Series>,
+    mi: usize,
+    part: SeriesPart<'_>,
+) -> Result<()> {
+    match (sink, kept.as_mut()) {
+        (Some(sink), _) => sink(mi, part),
+        (None, Some(k)) => {
+            k.push(part);
+            Ok(())
+        }
+        (None, None) => Ok(()),
+    }
+}
+
+/// Advance every method as far as the noise made so far allows: those in pieces on
+/// the pool's threads at once (each does the same operations as alone, so the
+/// results do not depend on the threads), then a compensated one.
+fn advance_all<'a>(
+    c: &'a RunCtx<'a>,
+    methods: &mut [MethodStream<'a>],
+    win: &mut NoiseWindow,
+    r: &RefView,
+    sink: Option<&SeriesSink>,
+) -> Result<()> {
+    let shared: &NoiseWindow = win;
+    methods
+        .par_iter_mut()
+        .filter(|s| s.in_pieces())
+        .try_for_each(|s| s.advance_pieces(c, shared, r, sink))?;
+    for s in methods.iter_mut() {
+        s.advance_whole(c, win, r, sink)?;
+    }
+    Ok(())
 }
 
 /// A compensated method over the whole noise `noisy`: its output, navigation and metrics
@@ -325,7 +382,7 @@ pub(super) fn run(
     p: &Prepared,
     seed: u64,
     run: u64,
-    mut sink: Option<&mut SeriesSink>,
+    sink: Option<&SeriesSink>,
 ) -> Result<RunOutput> {
     let own = p.own_reference(run)?;
     let source = own.as_ref().unwrap_or(&p.reference);
@@ -356,14 +413,14 @@ pub(super) fn run(
         .collect();
     loop {
         let r = refs.view();
-        for s in &mut methods {
-            s.advance(&c, &mut win, &r, &mut sink)?;
-        }
+        advance_all(&c, &mut methods, &mut win, &r, sink)?;
         if let Some(from) = methods.iter().filter_map(MethodStream::needs_from).min() {
             win.forget_before(from);
             refs.forget_before(from);
         }
-        let Some(need) = methods.iter().filter_map(|s| s.next_end(c.n)).min() else {
+        // Far enough for every method's next piece, so each has work in every round
+        // (the noise and the reference come out the same whatever the steps).
+        let Some(need) = methods.iter().filter_map(|s| s.next_end(c.n)).max() else {
             break;
         };
         refs.extend_to(need)?;

@@ -11,7 +11,7 @@ use crate::earth::Earth;
 use crate::engine::OutageMode;
 pub use crate::engine::fos_terms::{FosRow, FosTerms};
 use crate::engine::metrics::{EpochError, NavMetrics, improvement_pct};
-pub use crate::engine::navigate::{OwnedSeriesPart, Series, SeriesPart};
+pub use crate::engine::navigate::{Series, SeriesPart};
 use crate::engine::refwindow::RefSource;
 use crate::engine::registry::RUN_METRICS;
 use crate::error::{Error, Result};
@@ -168,15 +168,16 @@ impl Prepared {
         &self,
         seed: u64,
         run: u64,
-        sink: Option<&mut SeriesSink>,
+        sink: Option<&SeriesSink>,
     ) -> Result<RunOutput> {
         super::pipeline::run(self, seed, run, sink)
     }
 }
 
 /// Takes the pieces of the series of method `mi` of a kept run as they are made (see
-/// [`Prepared::run_streaming`]).
-pub type SeriesSink<'a> = dyn FnMut(usize, SeriesPart<'_>) -> Result<()> + Send + 'a;
+/// [`Prepared::run_streaming`]); the methods advance on several threads at once, so it
+/// is called concurrently, but for one method always in the order its pieces are made.
+pub type SeriesSink<'a> = dyn Fn(usize, SeriesPart<'_>) -> Result<()> + Sync + 'a;
 
 /// Filter diagnostics of one method in one run (`outage_mode = "kf"`).
 #[derive(Debug, Clone, PartialEq)]

@@ -14,8 +14,8 @@
 use std::collections::{BTreeMap, VecDeque};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use arrow_array::{Array, Int64Array, RecordBatch};
 use arrow_schema::Schema;
@@ -23,8 +23,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use super::runner::{
-    OwnedSeriesPart, Prepared, SERIES_TABLES, SeriesCtx, SeriesPart, TABLES, part_table,
-    table_slices,
+    Prepared, SERIES_TABLES, SeriesCtx, SeriesPart, TABLES, part_table, table_slices,
 };
 use super::summary;
 use crate::error::{Error, Result};
@@ -315,15 +314,16 @@ fn method_series_files(out: &Path, table: &str) -> BTreeMap<(usize, u64), Vec<Pa
 }
 
 /// The series files of one kept run, one per table and method, open while the run is
-/// computed (the methods advance in step, so each has files of its own).
+/// computed (the methods advance in step, on several threads, so each has files of its
+/// own behind a lock of its own).
 struct SeriesFiles<'a> {
     prepared: &'a Prepared,
     out: &'a Path,
     at: (usize, u64),
     meta: &'a [(String, String)],
-    writers: Vec<[Option<SeriesWriter>; SERIES_TABLES.len()]>,
+    writers: Vec<Mutex<[Option<SeriesWriter>; SERIES_TABLES.len()]>>,
     /// Parts written whole, moved into place with the rest when the run ends.
-    closed: Vec<crate::io::table::Closed>,
+    closed: Mutex<Vec<crate::io::table::Closed>>,
 }
 
 /// The open part of one series file: its writer, its index and the rows in it.
@@ -348,12 +348,13 @@ impl<'a> SeriesFiles<'a> {
             writers: (0..prepared.methods.len())
                 .map(|_| Default::default())
                 .collect(),
-            closed: Vec::new(),
+            closed: Mutex::default(),
         }
     }
 
-    /// Append one piece of the series of method `mi` to its file of the piece's table.
-    fn write(&mut self, mi: usize, part: SeriesPart<'_>) -> Result<()> {
+    /// Append one piece of the series of method `mi` to its file of the piece's table
+    /// (the pieces of one method come one after another, so its lock is not contended).
+    fn write(&self, mi: usize, part: SeriesPart<'_>) -> Result<()> {
         let (j, run) = self.at;
         let c = SeriesCtx {
             p: self.prepared,
@@ -368,10 +369,11 @@ impl<'a> SeriesFiles<'a> {
             .iter()
             .position(|&w| w == which)
             .expect("a series piece belongs to a series table");
-        let writer = &mut self.writers[mi][slot];
+        let mut writers = lock(&self.writers[mi]);
+        let writer = &mut writers[slot];
         let next = match writer.take() {
             Some(full) if full.rows >= self.prepared.series_part_rows => {
-                self.closed.push(full.w.close()?);
+                lock(&self.closed).push(full.w.close()?);
                 full.part + 1
             }
             Some(open) => {
@@ -404,8 +406,8 @@ impl<'a> SeriesFiles<'a> {
                 _ => {}
             }
         }
-        let mut closed = self.closed;
-        for w in self.writers.into_iter().flatten().flatten() {
+        let mut closed = into_inner(self.closed);
+        for w in self.writers.into_iter().flat_map(into_inner).flatten() {
             closed.push(w.w.close()?);
         }
         closed
@@ -773,51 +775,32 @@ fn compute_runs(
     })
 }
 
-/// Parts of a kept run's series waiting for its writer thread: enough to keep the run
-/// from waiting on a burst of small parts, few enough to bound what waits (a part holds
-/// at most one 8 Ki-row slice).
-const SERIES_QUEUE_PARTS: usize = 16;
-
-/// Compute kept run `r` while a thread of its own writes its series into `files`, so
-/// the run's thread does not encode them. The parts reach the files in the order the
-/// run makes them (the same write calls, so the same bytes); the files are moved into
-/// place only when the run succeeded, and removed otherwise.
+/// Compute kept run `r`, its series written into `files` as they are made: each method
+/// encodes its own on the thread it advances on, so the methods' encoding runs in
+/// parallel as their computing does (the same write calls per file, so the same bytes).
+/// The files are moved into place only when the run succeeded, and removed otherwise.
 fn run_kept(
     prepared: &Prepared,
     (seed, r): (u64, u64),
-    mut files: SeriesFiles<'_>,
+    files: SeriesFiles<'_>,
 ) -> Result<super::RunOutput> {
-    type Msg = Option<(usize, OwnedSeriesPart)>;
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Msg>(SERIES_QUEUE_PARTS);
-    std::thread::scope(|s| {
-        let writer = s.spawn(move || -> Result<()> {
-            loop {
-                match rx.recv() {
-                    Ok(Some((mi, part))) => files.write(mi, part.as_part())?,
-                    // The run succeeded: move the files into place.
-                    Ok(None) => return files.finish(),
-                    // The run failed: its files are dropped unfinished, which removes them.
-                    Err(_) => return Ok(()),
-                }
-            }
-        });
-        let stopped = || Error::Internal("the series writer stopped".into());
-        let mut sink = |mi: usize, part: SeriesPart<'_>| {
-            tx.send(Some((mi, OwnedSeriesPart::of(&part))))
-                .map_err(|_| stopped())
-        };
-        let o = prepared.run_streaming(seed, r, Some(&mut sink));
-        if o.is_ok() {
-            // The writer may have stopped on an error of its own, returned below.
-            let _ = tx.send(None);
-        }
-        drop(tx);
-        let written = writer
-            .join()
-            .unwrap_or_else(|p| std::panic::resume_unwind(p));
-        // The writer's own error first: the run's then only says the writer stopped.
-        written.and(o)
-    })
+    let sink = |mi: usize, part: SeriesPart<'_>| files.write(mi, part);
+    let o = prepared.run_streaming(seed, r, Some(&sink))?;
+    // On an error above the files are dropped unfinished, which removes them.
+    files.finish()?;
+    Ok(o)
+}
+
+/// The value behind `m`, whatever a panicking holder left (the panic itself is raised
+/// where it happened).
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The value a [`Mutex`] held, whatever a panicking holder left.
+fn into_inner<T>(m: Mutex<T>) -> T {
+    m.into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 /// The chunk files of one chunk being written, a writer per table: the rows of the runs
