@@ -1,5 +1,6 @@
-//! Criterion benchmarks of the INS/GPS filter: one filter epoch (covariance
-//! propagation + GPS position update) and one aided second at 75 Hz.
+//! Criterion benchmarks of the INS/GPS filter: one covariance propagation (beside the
+//! same with dense products), one filter epoch (propagation + GPS position update) and
+//! one aided minute at 75 Hz.
 //!
 //! The run time of the whole 1 h road scenario is measured with the CLI
 //! (`insbench run scenarios/tg6000-road.toml --runs 1`), not here.
@@ -51,6 +52,20 @@ fn bench(c: &mut Criterion) {
     c.bench_function("kf_propagate_0.1s", |b| {
         b.iter(|| {
             ekf.propagate(black_box(&iv));
+        })
+    });
+    // The same step with nalgebra's dense products (the form before kf/products.rs):
+    // its ratio to the bench above is what skipping the zero terms gains.
+    let mut dense = ErrorStateEkf::new(&FilterConfig::default(), noise, earth);
+    c.bench_function("kf_propagate_0.1s_dense_products", |b| {
+        b.iter(|| {
+            let iv = black_box(&iv);
+            let ft = dense.f_matrix(iv) * iv.dt;
+            let phi = SMatrix::<f64, 15, 15>::identity() + ft + ft * ft * 0.5;
+            let q = dense.q_matrix(iv);
+            let qd = (phi * q * phi.transpose() + q) * (0.5 * iv.dt);
+            let p = phi * dense.p * phi.transpose() + qd;
+            dense.p = (p + p.transpose()) * 0.5;
         })
     });
     let mut ekf = ErrorStateEkf::new(&FilterConfig::default(), noise, earth);

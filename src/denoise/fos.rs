@@ -7,32 +7,6 @@
 //! range. Correlations with y come from one zero-padded real FFT of length
 //! L = N·R; candidate cross-products from the closed forms of docs/design.md §7.
 
-/// Define `fn` so that, on x86-64 CPUs with AVX2, its body runs compiled for
-/// AVX2 (docs/fos-fast-path.md): the same IEEE operations element by element,
-/// so the same bits, on twice the SIMD lanes. FMA is not enabled, so no
-/// multiply-add is fused and rounding is unchanged.
-macro_rules! simd_fn {
-    ($(#[$m:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
-        $(#[$m])*
-        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
-            #[inline(always)]
-            fn body($($arg: $ty),*) $(-> $ret)? $body
-            #[cfg(target_arch = "x86_64")]
-            {
-                #[target_feature(enable = "avx2")]
-                fn avx2($($arg: $ty),*) $(-> $ret)? {
-                    body($($arg),*)
-                }
-                if std::arch::is_x86_feature_detected!("avx2") {
-                    // SAFETY: the CPU supports AVX2, checked just above.
-                    return unsafe { avx2($($arg),*) };
-                }
-            }
-            body($($arg),*)
-        }
-    };
-}
-
 mod search;
 mod tables;
 

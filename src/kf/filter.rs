@@ -21,6 +21,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use serde::Deserialize;
 
+use super::products;
 use crate::axis::Axis;
 use crate::earth::Earth;
 use crate::error::{Error, Result};
@@ -361,15 +362,21 @@ impl ErrorStateEkf {
     /// Transition matrix of the interval, Φ = I + FT + (FT)²/2.
     pub fn phi(&self, iv: &Interval) -> Mat15 {
         let ft = self.f_matrix(iv) * iv.dt;
-        Mat15::identity() + ft + ft * ft * 0.5
+        Mat15::identity() + ft + products::mul(&ft, &ft) * 0.5
     }
 
     /// P ← Φ P Φᵀ + Q_d with Q_d = ½(Φ Q Φᵀ + Q)T (trapezoid rule); returns Φ.
+    ///
+    /// The products skip the zeros of F, Q and Φ but sum as nalgebra does
+    /// (`kf/products.rs`, docs/design.md §14).
     pub fn propagate(&mut self, iv: &Interval) -> Mat15 {
         let phi = self.phi(iv);
         let q = self.q_matrix(iv);
-        let qd = (phi * q * phi.transpose() + q) * (0.5 * iv.dt);
-        let p = phi * self.p * phi.transpose() + qd;
+        let phi_q = products::mul(&phi, &q);
+        let qd = (products::mul_transposed(&phi_q, &phi) + q) * (0.5 * iv.dt);
+        // P is symmetric after every step (below and in `update`), unless set otherwise.
+        let phi_p = products::mul_symmetric(&phi, &self.p).unwrap_or_else(|| phi * self.p);
+        let p = products::mul_transposed(&phi_p, &phi) + qd;
         self.p = (p + p.transpose()) * 0.5;
         phi
     }
@@ -412,6 +419,35 @@ mod tests {
             c_mean: Matrix3::identity(),
             f_mean: f,
             state: NavState::from_euler(0.77, -1.33, 90.0, Vector3::zeros(), 0.0, 0.0, 0.0),
+        }
+    }
+
+    #[test]
+    fn propagation_skipping_zeros_gives_the_dense_products_bits() {
+        // The old form, all products dense: the covariance must keep its bits (a zero
+        // may change sign only), from a diagonal P through 200 steps of a turning,
+        // climbing vehicle.
+        let mut ekf = ErrorStateEkf::new(&FilterConfig::default(), tg6000(), Earth::default());
+        let mut dense = ekf.p;
+        for k in 0..200 {
+            let t = k as f64 * 0.1;
+            let mut iv = level_interval(0.1, Vector3::new(0.3 * t.sin(), 0.2, 9.81));
+            iv.c_mean = crate::nav::so3::exp(&Vector3::new(0.01, -0.02, 0.05 * t));
+            iv.state.vel_enu = Vector3::new(12.0 * t.cos(), 9.0, 0.3);
+            iv.state.h_m = 90.0 + t;
+            let phi = ekf.phi(&iv);
+            let q = ekf.q_matrix(&iv);
+            let qd = (phi * q * phi.transpose() + q) * (0.5 * iv.dt);
+            let p = phi * dense * phi.transpose() + qd;
+            dense = (p + p.transpose()) * 0.5;
+            ekf.propagate(&iv);
+            let same = ekf.p.iter().zip(dense.iter());
+            assert!(
+                same.clone()
+                    .all(|(x, y)| x.to_bits() == y.to_bits() || (*x == 0.0 && *y == 0.0)),
+                "step {k}"
+            );
+            assert!(same.filter(|(x, _)| **x != 0.0).count() > 100, "P fills in");
         }
     }
 

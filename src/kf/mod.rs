@@ -19,6 +19,7 @@ pub mod aided;
 pub mod filter;
 pub mod gps;
 pub(crate) mod mech;
+pub mod products;
 
 pub use aided::{Aided, AidedEpoch, AidedRun, AidedSummary, in_outage, nav_error, run};
 pub use filter::{ErrorStateEkf, FilterConfig, N_STATES, Update};
