@@ -22,7 +22,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("engine_paper_120s");
     g.sample_size(10);
     g.throughput(Throughput::Elements(1));
-    // A run's methods and segments go to the pool's threads: "one thread" is a pool of one.
+    // A run side by side uses the pool's threads: "one thread" is a pool of one.
     let one = pool(Some(1));
     let pool = pool(None);
     let threads = pool.current_num_threads();
@@ -35,7 +35,7 @@ fn bench(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter(|| {
                 run += 1;
-                pool.install(|| p.run(seed, run)).unwrap()
+                pool.install(|| p.run_side_by_side(seed, run)).unwrap()
             })
         });
     }
@@ -92,7 +92,6 @@ fn bench_compensation(c: &mut Criterion) {
     let text = std::fs::read_to_string(&path).unwrap();
     let nav = compensated(&text);
     assert_eq!(nav.matches("compensate = \"nav\"").count(), 2);
-    let one = pool(Some(1));
     let mut g = c.benchmark_group("engine_paper_120s_compensation");
     g.sample_size(10);
     g.throughput(Throughput::Elements(1));
@@ -104,7 +103,7 @@ fn bench_compensation(c: &mut Criterion) {
         g.bench_function(format!("one_run_one_thread_compensate_{name}"), |b| {
             b.iter(|| {
                 run += 1;
-                one.install(|| p.run(seed, run % 64)).unwrap()
+                p.run(seed, run % 64).unwrap()
             })
         });
     }

@@ -613,7 +613,7 @@ fn a_run_on_one_thread_and_on_four_gives_the_same_bits() {
             .num_threads(threads)
             .build()
             .unwrap();
-        let o = pool.install(|| p.run(seed, run)).unwrap();
+        let o = pool.install(|| p.run_side_by_side(seed, run)).unwrap();
         // Debug prints every float in its shortest round-trip form: equal text, equal bits.
         o.methods
             .iter()
@@ -630,6 +630,16 @@ fn a_run_on_one_thread_and_on_four_gives_the_same_bits() {
         let one = in_pool(1, run);
         assert_eq!(one.len(), STEP_METHODS.len());
         assert_eq!(one, in_pool(4, run), "run {run}");
+        let alone = p.run(seed, run).unwrap();
+        let alone: Vec<String> = (alone.methods.iter())
+            .map(|r| {
+                format!(
+                    "{:?} {:?} {:?} {:?} {:?} {:?}",
+                    r.whole, r.outages, r.rmse, r.fos_terms, r.kf, r.series
+                )
+            })
+            .collect();
+        assert_eq!(one, alone, "run {run} on the calling thread alone");
     }
 }
 

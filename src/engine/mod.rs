@@ -17,7 +17,7 @@ use serde::Deserialize;
 
 use crate::error::{Error, Result};
 
-pub use runner::{Prepared, RunOutput};
+pub use runner::{Prepared, RunOutput, Within};
 pub use store::{RunOptions, SCENARIO_COPY, Shard, merge, run};
 
 /// The noisy IMU of the first `runs` Monte Carlo runs of a scenario, with a `run` column

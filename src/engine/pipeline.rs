@@ -4,14 +4,15 @@
 //! method's output or series is held whole (docs/store.md); a method compensated with a
 //! navigation state is the exception, made over the whole series at once.
 //!
-//! The methods advance side by side on the pool's threads, and a method's segments
-//! are de-noised in parallel and then taken in order. Each method does the same
+//! A run with idle threads beside it ([`Within::SideBySide`]) advances its methods side
+//! by side on the pool's threads and de-noises a method's segments in parallel, then
+//! takes them in order. Each method does the same
 //! operations in the same order as it would alone, so the results depend neither on
 //! the interleaving nor on the threads.
 
 use super::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut, Series, SeriesPart};
 use super::runner::{
-    FosTerms, KfStats, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS,
+    FosTerms, KfStats, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS, Within,
 };
 use crate::denoise::{Compensate, NavFrame, Piece, Pieces, compensate};
 use crate::engine::metrics::RmseAcc;
@@ -33,6 +34,8 @@ struct RunCtx<'a> {
     fs_hz: f64,
     inputs: Option<kf::AidedRun<'a>>,
     keep: bool,
+    /// The methods and their segments on the pool's threads.
+    side_by_side: bool,
 }
 
 impl<'a> RunCtx<'a> {
@@ -228,9 +231,13 @@ impl<'a> MethodStream<'a> {
         };
         // The pieces the noise allows, made on the pool's threads and then taken in
         // order; the first error in order is the one returned.
-        let made: Vec<Result<Piece>> = (pieces.ready(win.hi()).par_iter())
-            .map(|&(a, b)| pieces.compute(m, (a, b), win.slice(a, b)))
-            .collect();
+        let ready = pieces.ready(win.hi());
+        let make = |&(a, b): &(usize, usize)| pieces.compute(m, (a, b), win.slice(a, b));
+        let made: Vec<Result<Piece>> = if c.side_by_side {
+            ready.par_iter().map(make).collect()
+        } else {
+            ready.iter().map(make).collect()
+        };
         for piece in made {
             let piece = piece?;
             let a = piece.start();
@@ -306,9 +313,9 @@ fn to_sink(
     }
 }
 
-/// Advance every method as far as the noise made so far allows: those in pieces on
-/// the pool's threads at once (each does the same operations as alone, so the
-/// results do not depend on the threads), then a compensated one.
+/// Advance every method as far as the noise made so far allows: those in pieces (on
+/// the pool's threads at once when side by side; each does the same operations as
+/// alone, so the results do not depend on the threads), then a compensated one.
 fn advance_all<'a>(
     c: &'a RunCtx<'a>,
     methods: &mut [MethodStream<'a>],
@@ -317,10 +324,17 @@ fn advance_all<'a>(
     sink: Option<&SeriesSink>,
 ) -> Result<()> {
     let shared: &NoiseWindow = win;
-    methods
-        .par_iter_mut()
-        .filter(|s| s.in_pieces())
-        .try_for_each(|s| s.advance_pieces(c, shared, r, sink))?;
+    let advance = |s: &mut MethodStream<'a>| s.advance_pieces(c, shared, r, sink);
+    if c.side_by_side {
+        (methods.par_iter_mut())
+            .filter(|s| s.in_pieces())
+            .try_for_each(advance)?;
+    } else {
+        methods
+            .iter_mut()
+            .filter(|s| s.in_pieces())
+            .try_for_each(advance)?;
+    }
     for s in methods.iter_mut() {
         s.advance_whole(c, win, r, sink)?;
     }
@@ -383,6 +397,7 @@ pub(super) fn run(
     seed: u64,
     run: u64,
     sink: Option<&SeriesSink>,
+    within: Within,
 ) -> Result<RunOutput> {
     let own = p.own_reference(run)?;
     let source = own.as_ref().unwrap_or(&p.reference);
@@ -403,6 +418,7 @@ pub(super) fn run(
             run,
         }),
         keep: p.keeps_series(run),
+        side_by_side: within == Within::SideBySide,
     };
     let mut refs = source.window()?;
     let mut noise = Noise::new(&p.model, c.fs_hz, seed, run);

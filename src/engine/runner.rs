@@ -156,9 +156,16 @@ impl Prepared {
         }
     }
 
-    /// Do run `run` with master seed `seed`; a kept run's series stay in its output.
+    /// Do run `run` with master seed `seed` on this thread; a kept run's series stay in
+    /// its output.
     pub fn run(&self, seed: u64, run: u64) -> Result<RunOutput> {
-        self.run_streaming(seed, run, None)
+        self.run_streaming(seed, run, None, Within::OneThread)
+    }
+
+    /// [`Prepared::run`] on the threads of the current rayon pool: its methods side by
+    /// side and their segments in parallel, with the same bits.
+    pub fn run_side_by_side(&self, seed: u64, run: u64) -> Result<RunOutput> {
+        self.run_streaming(seed, run, None, Within::SideBySide)
     }
 
     /// [`Prepared::run`], handing a kept run's series to `sink` piece by piece as they
@@ -169,14 +176,27 @@ impl Prepared {
         seed: u64,
         run: u64,
         sink: Option<&SeriesSink>,
+        within: Within,
     ) -> Result<RunOutput> {
-        super::pipeline::run(self, seed, run, sink)
+        super::pipeline::run(self, seed, run, sink, within)
     }
 }
 
+/// How one run uses the threads of the rayon pool it runs in (the bits are the same).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Within {
+    /// All of it on the calling thread: for runs that already fill the pool, where
+    /// jobs of one run waiting on another's would leave threads idle.
+    OneThread,
+    /// Its methods side by side and their segments in parallel on the pool's threads:
+    /// for a run with idle threads beside it.
+    SideBySide,
+}
+
 /// Takes the pieces of the series of method `mi` of a kept run as they are made (see
-/// [`Prepared::run_streaming`]); the methods advance on several threads at once, so it
-/// is called concurrently, but for one method always in the order its pieces are made.
+/// [`Prepared::run_streaming`]); the methods may advance on several threads at once, so
+/// it may be called concurrently, but for one method always in the order its pieces are
+/// made.
 pub type SeriesSink<'a> = dyn Fn(usize, SeriesPart<'_>) -> Result<()> + Sync + 'a;
 
 /// Filter diagnostics of one method in one run (`outage_mode = "kf"`).

@@ -23,7 +23,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use super::runner::{
-    Prepared, SERIES_TABLES, SeriesCtx, SeriesPart, TABLES, part_table, table_slices,
+    Prepared, SERIES_TABLES, SeriesCtx, SeriesPart, TABLES, Within, part_table, table_slices,
 };
 use super::summary;
 use crate::error::{Error, Result};
@@ -728,12 +728,20 @@ fn compute_runs(
     let meta = manifest.metadata();
     let next = AtomicUsize::new(0);
     let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<super::RunOutput>)>();
-    let one = |r: u64| -> Result<super::RunOutput> {
+    let threads = pool.current_num_threads();
+    let one = |(i, r): (usize, u64)| -> Result<super::RunOutput> {
+        // Side by side only once fewer runs are left than threads (a one-run job, the
+        // last runs of a chunk): before, every thread has a run of its own.
+        let within = if missing.len() - i < threads {
+            Within::SideBySide
+        } else {
+            Within::OneThread
+        };
         let files = SeriesFiles::new(prepared, out, (j, r), &meta);
         let o = if prepared.keeps_series(r) {
-            run_kept(prepared, (seed, r), files)?
+            run_kept(prepared, (seed, r, within), files)?
         } else {
-            let o = prepared.run_streaming(seed, r, None)?;
+            let o = prepared.run_streaming(seed, r, None, within)?;
             // No series: this only removes what an earlier version left for the run.
             files.finish()?;
             o
@@ -748,7 +756,7 @@ fn compute_runs(
                 loop {
                     let i = next.fetch_add(1, Ordering::Relaxed);
                     // A closed channel: the run failed and nothing more is wanted.
-                    if i >= missing.len() || tx.send((i, one(missing[i]))).is_err() {
+                    if i >= missing.len() || tx.send((i, one((i, missing[i])))).is_err() {
                         break;
                     }
                 }
@@ -781,11 +789,11 @@ fn compute_runs(
 /// The files are moved into place only when the run succeeded, and removed otherwise.
 fn run_kept(
     prepared: &Prepared,
-    (seed, r): (u64, u64),
+    (seed, r, within): (u64, u64, Within),
     files: SeriesFiles<'_>,
 ) -> Result<super::RunOutput> {
     let sink = |mi: usize, part: SeriesPart<'_>| files.write(mi, part);
-    let o = prepared.run_streaming(seed, r, Some(&sink))?;
+    let o = prepared.run_streaming(seed, r, Some(&sink), within)?;
     // On an error above the files are dropped unfinished, which removes them.
     files.finish()?;
     Ok(o)
