@@ -738,14 +738,7 @@ fn compute_runs(
             Within::OneThread
         };
         let files = SeriesFiles::new(prepared, out, (j, r), &meta);
-        let o = if prepared.keeps_series(r) {
-            run_kept(prepared, (seed, r, within), files)?
-        } else {
-            let o = prepared.run_streaming(seed, r, None, within)?;
-            // No series: this only removes what an earlier version left for the run.
-            files.finish()?;
-            o
-        };
+        let o = run_one(prepared, (seed, r, within), files)?;
         bar.inc(1);
         Ok(o)
     };
@@ -781,6 +774,21 @@ fn compute_runs(
         }
         result
     })
+}
+
+/// Compute run `r`, a kept run's series into `files` ([`run_kept`]).
+fn run_one(
+    prepared: &Prepared,
+    (seed, r, within): (u64, u64, Within),
+    files: SeriesFiles<'_>,
+) -> Result<super::RunOutput> {
+    if prepared.keeps_series(r) {
+        return run_kept(prepared, (seed, r, within), files);
+    }
+    let o = prepared.run_streaming(seed, r, None, within)?;
+    // No series: this only removes what an earlier version left for the run.
+    files.finish()?;
+    Ok(o)
 }
 
 /// Compute kept run `r`, its series written into `files` as they are made: each method
