@@ -6,9 +6,8 @@
 //!
 //! A run with idle threads beside it ([`Within::SideBySide`]) advances its methods side
 //! by side on the pool's threads and de-noises a method's segments in parallel, then
-//! takes them in order. Each method does the same
-//! operations in the same order as it would alone, so the results depend neither on
-//! the interleaving nor on the threads.
+//! takes them in order. Each method does the same operations in the same order as it
+//! would alone, so the results depend neither on the interleaving nor on the threads.
 
 use super::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut, Series, SeriesPart};
 use super::runner::{
@@ -229,8 +228,8 @@ impl<'a> MethodStream<'a> {
         else {
             return Ok(());
         };
-        // The pieces the noise allows, made on the pool's threads and then taken in
-        // order; the first error in order is the one returned.
+        // The pieces the noise allows, made (on the pool's threads when side by side)
+        // and then taken in order; the first error in order is the one returned.
         let ready = pieces.ready(win.hi());
         let make = |&(a, b): &(usize, usize)| pieces.compute(m, (a, b), win.slice(a, b));
         let made: Vec<Result<Piece>> = if c.side_by_side {
