@@ -424,9 +424,10 @@ mod tests {
 
     #[test]
     fn propagation_skipping_zeros_gives_the_dense_products_bits() {
-        // The old form, all products dense: the covariance must keep its bits (a zero
-        // may change sign only), from a diagonal P through 200 steps of a turning,
-        // climbing vehicle.
+        // The old form, its products dense (Φ itself from `phi`, whose FT·FT the
+        // products' proptest checks): the covariance must keep its bits (a zero may
+        // change sign only), from a diagonal P through 200 steps of a turning, climbing
+        // vehicle.
         let mut ekf = ErrorStateEkf::new(&FilterConfig::default(), tg6000(), Earth::default());
         let mut dense = ekf.p;
         for k in 0..200 {
