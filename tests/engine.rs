@@ -547,6 +547,15 @@ fn a_folder_with_the_earlier_one_series_file_per_run_merges_to_the_same_bytes() 
     );
 }
 
+/// Every result of one method in one run as text: Debug prints every float in its
+/// shortest round-trip form, so equal text is equal bits.
+fn method_bits(r: &insbench::engine::runner::MethodRun) -> String {
+    format!(
+        "{:?} {:?} {:?} {:?} {:?} {:?}",
+        r.whole, r.outages, r.rmse, r.fos_terms, r.kf, r.series
+    )
+}
+
 /// Methods whose pieces differ: blocks for raw, segments of two lengths, the whole
 /// series for overlapping segments and for a compensated method.
 const STEP_METHODS: [&str; 5] = [
@@ -585,14 +594,7 @@ fn methods_computed_in_step_give_the_bits_each_gives_alone() {
                 .run(seed, run)
                 .unwrap();
             let (t, a) = (&together.methods[mi], &alone.methods[0]);
-            // Debug prints every float in its shortest round-trip form: equal text, equal bits.
-            let bits = |r: &insbench::engine::runner::MethodRun| {
-                format!(
-                    "{:?} {:?} {:?} {:?} {:?} {:?}",
-                    r.whole, r.outages, r.rmse, r.fos_terms, r.kf, r.series
-                )
-            };
-            assert_eq!(bits(t), bits(a), "run {run}, method {mi}");
+            assert_eq!(method_bits(t), method_bits(a), "run {run}, method {mi}");
             assert_eq!(t.series.is_some(), run == 3);
         }
     }
@@ -614,16 +616,7 @@ fn a_run_on_one_thread_and_on_four_gives_the_same_bits() {
             .build()
             .unwrap();
         let o = pool.install(|| p.run_side_by_side(seed, run)).unwrap();
-        // Debug prints every float in its shortest round-trip form: equal text, equal bits.
-        o.methods
-            .iter()
-            .map(|r| {
-                format!(
-                    "{:?} {:?} {:?} {:?} {:?} {:?}",
-                    r.whole, r.outages, r.rmse, r.fos_terms, r.kf, r.series
-                )
-            })
-            .collect::<Vec<_>>()
+        o.methods.iter().map(method_bits).collect::<Vec<_>>()
     };
     // Run 3 keeps its series, run 1 does not.
     for run in [1, 3] {
@@ -631,14 +624,7 @@ fn a_run_on_one_thread_and_on_four_gives_the_same_bits() {
         assert_eq!(one.len(), STEP_METHODS.len());
         assert_eq!(one, in_pool(4, run), "run {run}");
         let alone = p.run(seed, run).unwrap();
-        let alone: Vec<String> = (alone.methods.iter())
-            .map(|r| {
-                format!(
-                    "{:?} {:?} {:?} {:?} {:?} {:?}",
-                    r.whole, r.outages, r.rmse, r.fos_terms, r.kf, r.series
-                )
-            })
-            .collect();
+        let alone: Vec<String> = alone.methods.iter().map(method_bits).collect();
         assert_eq!(one, alone, "run {run} on the calling thread alone");
     }
 }

@@ -34,18 +34,23 @@ pub fn mul_symmetric(a: &Mat15, p: &Mat15) -> Option<Mat15> {
     symmetric.then(|| mul_transposed(p, a).transpose())
 }
 
-/// Bit k of entry j: b_kj (b_jk when `transposed`) is not zero; b column-major N×N.
+/// b_kj (b_jk when `transposed`) of a column-major N×N b.
+#[inline(always)]
+fn entry(b: &[f64], transposed: bool, k: usize, j: usize) -> f64 {
+    if transposed {
+        b[k * N + j]
+    } else {
+        b[j * N + k]
+    }
+}
+
+/// Bit k of entry j: [`entry`] (k, j) of b is not zero.
 #[inline(always)]
 fn nonzero(b: &[f64], transposed: bool) -> [u16; N] {
     let mut m = [0u16; N];
     for (j, mj) in m.iter_mut().enumerate() {
         for k in 0..N {
-            let bkj = if transposed {
-                b[k * N + j]
-            } else {
-                b[j * N + k]
-            };
-            *mj |= u16::from(bkj != 0.0) << k;
+            *mj |= u16::from(entry(b, transposed, k, j) != 0.0) << k;
         }
     }
     m
@@ -73,7 +78,7 @@ simd_fn! {
 /// starts from +0, so a first term of −0 comes out +0: the sign of a zero again.
 fn product(a: &[f64], b: &[f64], transposed: bool, out: &mut [f64]) {
     let masks = nonzero(b, transposed);
-    let at = |k: usize, j: usize| if transposed { b[k * N + j] } else { b[j * N + k] };
+    let at = |k: usize, j: usize| entry(b, transposed, k, j);
     for j in (0..N).step_by(2) {
         let (mut m0, mut m1) = (masks[j], masks.get(j + 1).copied().unwrap_or(0));
         let (mut y0, mut y1) = ([0.0f64; N], [0.0f64; N]);
