@@ -143,7 +143,12 @@ pub(crate) struct Search<'a> {
     /// computed in the pass that added the last member ([`Search::add_pair_then_scan`]).
     scan_ready: bool,
     floor: f64,
+    /// The residuals of the current model, unless `resid_at` says they are a checkpoint's.
     resid: Resid,
+    /// The current residuals are those of `saved[i]`, not yet written into `resid`:
+    /// the next residual pass reads them from there, so neither saving nor restoring
+    /// a checkpoint copies five K-vectors ([`Search::checkpoint`], [`Search::rewind`]).
+    resid_at: Option<usize>,
     /// Residuals saved when the model had `.0` members, restored by [`Search::truncate`],
     /// in increasing member count: the end of the fixed terms and, when iterative
     /// passes follow, the end of each pair (the greedy search's, then those a pass
@@ -202,14 +207,29 @@ impl Resid {
         }
     }
 
-    /// A copy in buffers from the scratch.
-    fn copy_in(&self, sc: &mut Scratch) -> Resid {
+    /// Five spare vectors from the scratch, of any length and contents: a
+    /// residual pass from a checkpoint sizes and overwrites them.
+    fn spare(sc: &mut Scratch) -> Resid {
+        let mut take = || sc.bufs.pop().unwrap_or_default();
         Resid {
-            dd_c: sc.copy_of(&self.dd_c),
-            dd_s: sc.copy_of(&self.dd_s),
-            cc_c: sc.copy_of(&self.cc_c),
-            cc_s: sc.copy_of(&self.cc_s),
-            cs: sc.copy_of(&self.cs),
+            dd_c: take(),
+            dd_s: take(),
+            cc_c: take(),
+            cc_s: take(),
+            cs: take(),
+        }
+    }
+
+    /// Make each vector `k` long (what a pass from a checkpoint then overwrites).
+    fn resize(&mut self, k: usize) {
+        for v in [
+            &mut self.dd_c,
+            &mut self.dd_s,
+            &mut self.cc_c,
+            &mut self.cc_s,
+            &mut self.cs,
+        ] {
+            v.resize(k, 0.0);
         }
     }
 
@@ -327,6 +347,7 @@ impl<'a> Search<'a> {
                 cc_s,
                 cs,
             },
+            resid_at: None,
             saved: Vec::new(),
             cross,
             cross_used,
@@ -347,7 +368,7 @@ impl<'a> Search<'a> {
 
     /// Fit candidate `i` as a cos/sin pair given the current model.
     pub fn eval(&self, i: usize) -> Option<PairEval> {
-        let r = &self.resid;
+        let r = self.r();
         let c = &self.cands[i];
         let (mut q, mut use_cos) = (0.0, false);
         let (mut dss, mut css) = (r.dd_s[i], r.cc_s[i]);
@@ -375,7 +396,7 @@ impl<'a> Search<'a> {
     /// model's span (and MSE) cannot change by reordering. Only a function
     /// numerically dependent on the others (D ≤ 1e-12·mean(p²)) is refused.
     pub fn eval_fixed(&self, i: usize, use_cos: bool, use_sin: bool) -> Option<PairEval> {
-        let r = &self.resid;
+        let r = self.r();
         let ok = |dd: f64, p2: f64| p2 > 0.0 && dd > 1e-12 * p2;
         let mut q = 0.0;
         let (mut dss, mut css) = (r.dd_s[i], r.cc_s[i]);
@@ -404,7 +425,7 @@ impl<'a> Search<'a> {
     /// Residual mean of y given the model: C(constant) = mean(y − ŷ), because
     /// the projection residual is symmetric (⟨y, 1 − P1⟩ = ⟨y − Py, 1⟩).
     pub fn residual_mean(&self) -> f64 {
-        self.resid.cc_c[0]
+        self.r().cc_c[0]
     }
 
     /// Add candidate `i` as a pair: cos first, then sin orthogonalised after it.
@@ -518,10 +539,11 @@ impl<'a> Search<'a> {
 
     /// Append one function (eqs. 10, 11, 16) and update the residuals.
     fn add_member(&mut self, f: usize, f_sin: bool, scan: Option<&[bool]>) {
+        let r = self.r();
         let (d, c) = if f_sin {
-            (self.resid.dd_s[f], self.resid.cc_s[f])
+            (r.dd_s[f], r.cc_s[f])
         } else {
-            (self.resid.dd_c[f], self.resid.cc_c[f])
+            (r.dd_c[f], r.cc_c[f])
         };
         let m = self.member(f, f_sin, d, c);
         self.update_residuals(&[(&m.colc, &m.cols)], &[(d, c)], scan);
@@ -534,12 +556,12 @@ impl<'a> Search<'a> {
     /// residuals for both: the sin function needs only its own D and C from the
     /// residuals after the cos one, which are worked out for that one element first.
     fn add_both(&mut self, f: usize, scan: Option<&[bool]>) {
-        let (d1, c1) = (self.resid.dd_c[f], self.resid.cc_c[f]);
+        let (d1, c1) = (self.r().dd_c[f], self.r().cc_c[f]);
         let (cos, sin_cols) = self.pair_members(f, d1);
         // Element f of the cos function's residual update, by the same operations.
         let (inv, fs) = (1.0 / d1, cos.cols[f]);
-        let d2 = self.resid.dd_s[f] - fs * fs * inv;
-        let c2 = self.resid.cc_s[f] - fs * c1 * inv;
+        let d2 = self.r().dd_s[f] - fs * fs * inv;
+        let c2 = self.r().cc_s[f] - fs * c1 * inv;
         let (alpha, colc, cols) = sin_cols;
         let sin = Member {
             cand: f,
@@ -572,7 +594,12 @@ impl<'a> Search<'a> {
         if scan.is_some() {
             q.resize(self.cands.len(), 0.0);
         }
+        let src = self.resid_at.take().map(|i| &self.saved[i].1);
+        if src.is_some() {
+            self.resid.resize(self.cands.len());
+        }
         resid_pass(
+            src,
             &mut self.resid,
             cols,
             dc,
@@ -651,17 +678,49 @@ impl<'a> Search<'a> {
     }
 
     /// Save the residuals of the current model, a point [`Search::truncate`] returns to.
+    ///
+    /// The residual vectors themselves become the checkpoint, and the model goes
+    /// on from there in spare ones (see `resid_at`).
     pub fn checkpoint(&mut self) {
         let n = self.members.len();
+        if let Some(i) = self.resid_at
+            && self.saved[i].0 == n
+        {
+            // Restored and not changed since: that checkpoint is this one.
+            self.release_checkpoints(n + 1);
+            return;
+        }
         self.release_checkpoints(n);
-        let r = self.resid.copy_in(self.scratch);
+        self.own_resid();
+        let spare = Resid::spare(self.scratch);
+        let r = std::mem::replace(&mut self.resid, spare);
         self.saved.push((n, r));
+        self.resid_at = Some(self.saved.len() - 1);
     }
 
     /// Forget every checkpoint taken with `p` members or more.
     fn release_checkpoints(&mut self, p: usize) {
+        if self.resid_at.is_some_and(|i| self.saved[i].0 >= p) {
+            self.own_resid();
+        }
         while let Some((_, r)) = self.saved.pop_if(|(sp, _)| *sp >= p) {
             self.scratch.bufs.extend(r.into_bufs());
+        }
+    }
+
+    /// The current residuals, wherever they are held.
+    fn r(&self) -> &Resid {
+        match self.resid_at {
+            Some(i) => &self.saved[i].1,
+            None => &self.resid,
+        }
+    }
+
+    /// Hold the current residuals in `resid`, copying a checkpoint's there if they
+    /// are its: before that checkpoint is forgotten.
+    fn own_resid(&mut self) {
+        if let Some(i) = self.resid_at.take() {
+            self.resid.copy_from(&self.saved[i].1);
         }
     }
 
@@ -678,10 +737,10 @@ impl<'a> Search<'a> {
     fn rewind(&mut self, p: usize) {
         self.scan_ready = false;
         self.drop_members(p);
-        let Some((_, r)) = self.saved.iter().rev().find(|(sp, _)| *sp == p) else {
+        let Some(i) = self.saved.iter().rposition(|(sp, _)| *sp == p) else {
             panic!("FOS search: no checkpoint at {p} members");
         };
-        self.resid.copy_from(r);
+        self.resid_at = Some(i);
     }
 
     /// Drop every function from index `p` on, leaving the residuals as they are.
@@ -812,7 +871,7 @@ impl Search<'_> {
         let mut q = std::mem::take(&mut self.qbuf);
         let fused = std::mem::take(&mut self.scan_ready);
         if !fused {
-            pair_q_all(&self.resid, self.p2c, self.p2s, self.floor, &mut q);
+            pair_q_all(self.r(), self.p2c, self.p2s, self.floor, &mut q);
         }
         for &i in self.hidden {
             q[i] = f64::NEG_INFINITY;
@@ -1438,11 +1497,20 @@ type ScanOut<'a> = Option<((&'a [f64], &'a [f64], f64), &'a [bool], &'a mut [f64
 simd_fn! {
     /// The residual updates for one or two new functions, one after the other
     /// per candidate, in one pass, and the scan if asked: per candidate the
-    /// operations of separate passes in the same order, so the same bits.
-    fn resid_pass(r: &mut Resid, cols: &[(&[f64], &[f64])], dc: &[(f64, f64)], scan: ScanOut<'_>) {
+    /// operations of separate passes in the same order, so the same bits. With
+    /// `src` the residuals start from a checkpoint's and are written into `r`
+    /// (each of `r`'s vectors as long as `src`'s), so restoring a checkpoint copies
+    /// nothing; without, `r` is updated in place.
+    fn resid_pass(
+        src: Option<&Resid>,
+        r: &mut Resid,
+        cols: &[(&[f64], &[f64])],
+        dc: &[(f64, f64)],
+        scan: ScanOut<'_>,
+    ) {
         match cols.len() {
-            1 => resid_pass_n::<1>(r, cols, dc, scan),
-            2 => resid_pass_n::<2>(r, cols, dc, scan),
+            1 => resid_pass_n::<1>(src, r, cols, dc, scan),
+            2 => resid_pass_n::<2>(src, r, cols, dc, scan),
             n => panic!("FOS search: {n} functions in one residual pass (1 or 2)"),
         }
     }
@@ -1451,6 +1519,7 @@ simd_fn! {
 /// [`resid_pass`] for exactly `N` functions (inlined into its AVX2 copy).
 #[inline(always)]
 fn resid_pass_n<const N: usize>(
+    src: Option<&Resid>,
     r: &mut Resid,
     cols: &[(&[f64], &[f64])],
     dc: &[(f64, f64)],
@@ -1463,21 +1532,35 @@ fn resid_pass_n<const N: usize>(
     let f = (&col, &inv, &c);
     let (dd_c, cc_c) = (&mut r.dd_c[..k], &mut r.cc_c[..k]);
     let (dd_s, cc_s, cs) = (&mut r.dd_s[..k], &mut r.cc_s[..k], &mut r.cs[..k]);
-    match scan {
-        None => {
-            for i in 0..k {
-                let v = resid_steps([dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]], i, f);
-                [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]] = v;
+    // One loop per (source, scan) case, so each stays a plain vectorizable walk;
+    // `$v` names the candidate's five quantities before the update.
+    macro_rules! walk {
+        ($i:ident => $v:expr) => {
+            match scan {
+                None => {
+                    for $i in 0..k {
+                        let v = resid_steps($v, $i, f);
+                        [dd_c[$i], cc_c[$i], dd_s[$i], cc_s[$i], cs[$i]] = v;
+                    }
+                }
+                Some(((p2c, p2s, floor), taken, q)) => {
+                    let (p2c, p2s, taken, q) = (&p2c[..k], &p2s[..k], &taken[..k], &mut q[..k]);
+                    for $i in 0..k {
+                        let v = resid_steps($v, $i, f);
+                        [dd_c[$i], cc_c[$i], dd_s[$i], cc_s[$i], cs[$i]] = v;
+                        let qi = pair_q(v[0], v[1], v[2], v[3], v[4], p2c[$i], p2s[$i], floor);
+                        q[$i] = if taken[$i] { f64::NEG_INFINITY } else { qi };
+                    }
+                }
             }
-        }
-        Some(((p2c, p2s, floor), taken, q)) => {
-            let (p2c, p2s, taken, q) = (&p2c[..k], &p2s[..k], &taken[..k], &mut q[..k]);
-            for i in 0..k {
-                let v = resid_steps([dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]], i, f);
-                [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]] = v;
-                let qi = pair_q(v[0], v[1], v[2], v[3], v[4], p2c[i], p2s[i], floor);
-                q[i] = if taken[i] { f64::NEG_INFINITY } else { qi };
-            }
+        };
+    }
+    match src {
+        None => walk!(i => [dd_c[i], cc_c[i], dd_s[i], cc_s[i], cs[i]]),
+        Some(s) => {
+            let (sdc, scc) = (&s.dd_c[..k], &s.cc_c[..k]);
+            let (sds, scs, scs2) = (&s.dd_s[..k], &s.cc_s[..k], &s.cs[..k]);
+            walk!(i => [sdc[i], scc[i], sds[i], scs[i], scs2[i]])
         }
     }
 }
