@@ -141,14 +141,15 @@ impl Trace {
     }
 }
 
-/// The (gyro, accelerometer) samples of a six-axis block, in order.
-fn samples<'b>(block: [&'b [f64]; 6]) -> impl Iterator<Item = ([f64; 3], [f64; 3])> + 'b {
-    (0..block[0].len()).map(move |j| {
-        (
-            [block[0][j], block[1][j], block[2][j]],
-            [block[3][j], block[4][j], block[5][j]],
-        )
-    })
+/// The (gyro, accelerometer) sample `j` of a six-axis block.
+// Inlined into the epoch loops: as an iterator, its `next` stayed a call per epoch
+// (about 1 % of a paper run in the profile).
+#[inline(always)]
+fn sample(block: &[&[f64]; 6], j: usize) -> ([f64; 3], [f64; 3]) {
+    (
+        [block[0][j], block[1][j], block[2][j]],
+        [block[3][j], block[4][j], block[5][j]],
+    )
 }
 
 /// What both navigation stages share.
@@ -229,7 +230,8 @@ impl<'a> FreeInertial<'a> {
     pub fn feed(&mut self, k0: usize, block: [&[f64]; 6], r: &RefView) {
         debug_assert_eq!(k0, self.k, "blocks come in order");
         let (earth, dt) = (self.c.earth, self.c.dt);
-        for (j, (g, a)) in samples(block).enumerate() {
+        for j in 0..block[0].len() {
+            let (g, a) = sample(&block, j);
             let i = k0 + j;
             self.s = match self.solved {
                 Some(st) => st[i + 1],
@@ -355,9 +357,9 @@ impl<'a> Filtered<'a> {
     pub fn feed(&mut self, k0: usize, block: [&[f64]; 6], r: &RefView) {
         debug_assert_eq!(k0, self.k, "blocks come in order");
         let t = &mut self.t;
-        for (j, sample) in samples(block).enumerate() {
+        for j in 0..block[0].len() {
             self.aided
-                .epoch(k0 + j + 1, Some(sample), &mut |e| t.take(e, r));
+                .epoch(k0 + j + 1, Some(sample(&block, j)), &mut |e| t.take(e, r));
         }
         self.k = k0 + block[0].len();
     }
