@@ -243,6 +243,25 @@ impl RmseAcc {
         self.n += a.len();
     }
 
+    /// [`RmseAcc::push`] for six signals at once (`a[i]` against `b[i]`, each pair
+    /// as long as `a[0]`): the six sums advance side by side, each still in sample
+    /// order (so the same bits), instead of one chain of dependent additions after
+    /// another.
+    pub fn push_six(accs: &mut [RmseAcc; 6], a: [&[f64]; 6], b: [&[f64]; 6]) {
+        let n = a[0].len();
+        let (a, b) = (a.map(|x| &x[..n]), b.map(|x| &x[..n]));
+        let mut sum = accs.map(|acc| acc.sum);
+        for j in 0..n {
+            for i in 0..6 {
+                sum[i] += (a[i][j] - b[i][j]) * (a[i][j] - b[i][j]);
+            }
+        }
+        for (acc, s) in accs.iter_mut().zip(sum) {
+            acc.sum = s;
+            acc.n += n;
+        }
+    }
+
     /// √(Σ(a − b)²/n); 0 for no samples.
     pub fn finish(&self) -> f64 {
         if self.n == 0 {
@@ -483,6 +502,28 @@ mod tests {
             win_rate(&[1.0, 2.0, 3.0, 4.0], &[2.0, 2.0, 1.0, 5.0]),
             0.625
         );
+    }
+
+    proptest::proptest! {
+        /// Six signals taken side by side, in pieces, give each one's own bits.
+        #[test]
+        fn six_rmse_sums_side_by_side_are_each_ones_own(
+            x in proptest::collection::vec(-1e3..1e3f64, 0..60),
+            cut in 0usize..60,
+        ) {
+            let a: [Vec<f64>; 6] = std::array::from_fn(|i| x.iter().map(|v| v * (i as f64 + 0.5)).collect());
+            let b: [Vec<f64>; 6] = std::array::from_fn(|i| x.iter().rev().map(|v| v - i as f64).collect());
+            let cut = cut.min(x.len());
+            let mut six = [RmseAcc::default(); 6];
+            for (lo, hi) in [(0, cut), (cut, x.len())] {
+                RmseAcc::push_six(&mut six, a.each_ref().map(|v| &v[lo..hi]), b.each_ref().map(|v| &v[lo..hi]));
+            }
+            for i in 0..6 {
+                let mut one = RmseAcc::default();
+                one.push(&a[i], &b[i]);
+                proptest::prop_assert_eq!(six[i].finish().to_bits(), one.finish().to_bits());
+            }
+        }
     }
 
     #[test]

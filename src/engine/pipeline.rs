@@ -64,9 +64,7 @@ impl<'a> RunCtx<'a> {
         out: Option<&mut PartOut>,
     ) -> Result<()> {
         let len = block[0].len();
-        for ((acc, b), y) in rmse.iter_mut().zip(block).zip(r.imu(k0, k0 + len)) {
-            acc.push(b, y);
-        }
+        RmseAcc::push_six(rmse, block, r.imu(k0, k0 + len));
         nav.feed(k0, block, r);
         if let Some(out) = out {
             let t_s = r.t_s(k0, k0 + len);
