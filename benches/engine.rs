@@ -1,7 +1,8 @@
 //! Monte Carlo throughput on the paper's 120 s scenario (NSY + WDN + FOS):
 //! one run at a time on one thread (beside the same scenario with NSY alone, so the
-//! de-noisers' share is a ratio measured in one run) and on all threads, and a batch of
-//! runs on all threads.
+//! de-noisers' share is a ratio measured in one run, and with three NSY methods, the
+//! floor of a three-method run whose de-noisers cost nothing) and on all threads, and
+//! a batch of runs on all threads.
 
 use std::path::Path;
 
@@ -19,6 +20,8 @@ fn bench(c: &mut Criterion) {
     let text = std::fs::read_to_string(&path).unwrap();
     let raw_only = Prepared::new(Scenario::parse(&raw_only(&text), &path).unwrap()).unwrap();
     assert_eq!(raw_only.methods.len(), 1);
+    let three_raw = Prepared::new(Scenario::parse(&raw_thrice(&text), &path).unwrap()).unwrap();
+    assert_eq!(three_raw.methods.len(), 3);
     let mut g = c.benchmark_group("engine_paper_120s");
     g.sample_size(10);
     g.throughput(Throughput::Elements(1));
@@ -29,6 +32,7 @@ fn bench(c: &mut Criterion) {
     for (name, p, pool) in [
         ("one_run_one_thread".to_string(), &p, &one),
         ("one_run_one_thread_raw_only".to_string(), &raw_only, &one),
+        ("one_run_one_thread_three_raw".to_string(), &three_raw, &one),
         (format!("one_run_{threads}_threads"), &p, &pool),
     ] {
         let mut run = 0u64;
@@ -75,6 +79,15 @@ fn raw_only(text: &str) -> String {
     let evaluation = text.find("\n[evaluation]").unwrap();
     assert!(second < evaluation);
     format!("{}{}", &text[..second], &text[evaluation..])
+}
+
+/// The paper scenario with NSY three times over (as three methods, each
+/// mechanized and measured) in place of NSY, WDN and FOS.
+fn raw_thrice(text: &str) -> String {
+    let only = raw_only(text);
+    let evaluation = only.find("\n[evaluation]").unwrap();
+    let more = "\n[[method]]\nlabel = \"NSY 2\"\nkind = \"raw\"\n\n[[method]]\nlabel = \"NSY 3\"\nkind = \"raw\"\n";
+    format!("{}{more}{}", &only[..evaluation], &only[evaluation..])
 }
 
 /// The paper scenario with every de-noiser compensated from the INS's own state.
