@@ -207,6 +207,31 @@ impl Resid {
         }
     }
 
+    /// The residuals before any function is selected: the grid's D terms and the
+    /// correlations with y (C of a candidate without sin is 0), in scratch buffers.
+    fn initial(
+        prior: &Prior,
+        cands: &[Cand],
+        (ycos, ysin): (&[f64], &[f64]),
+        sc: &mut Scratch,
+    ) -> Resid {
+        let mut cc_s = sc.bufs.pop().unwrap_or_default();
+        cc_s.clear();
+        cc_s.extend(
+            cands
+                .iter()
+                .zip(ysin)
+                .map(|(c, &v)| if c.has_sin { v } else { 0.0 }),
+        );
+        Resid {
+            dd_c: sc.copy_of(&prior.dd_c),
+            dd_s: sc.copy_of(&prior.dd_s),
+            cc_c: sc.copy_of(ycos),
+            cc_s,
+            cs: sc.copy_of(&prior.cs),
+        }
+    }
+
     /// Five spare vectors from the scratch, of any length and contents: a
     /// residual pass from a checkpoint sizes and overwrites them.
     fn spare(sc: &mut Scratch) -> Resid {
@@ -305,26 +330,10 @@ impl<'a> Search<'a> {
         shared: &'a SharedCross,
         scratch: &'a mut Scratch,
     ) -> Self {
-        let (dd_c, dd_s, cs) = (
-            scratch.copy_of(&prior.dd_c),
-            scratch.copy_of(&prior.dd_s),
-            scratch.copy_of(&prior.cs),
-        );
-        let mut take = || {
-            let mut v = scratch.bufs.pop().unwrap_or_default();
-            v.clear();
-            v
-        };
-        let mut cc_s = take();
-        cc_s.extend(
-            cands
-                .iter()
-                .zip(ysin)
-                .map(|(c, &v)| if c.has_sin { v } else { 0.0 }),
-        );
-        let mut qbuf = take();
+        let resid = Resid::initial(prior, cands, (ycos, ysin), scratch);
+        let mut qbuf = scratch.bufs.pop().unwrap_or_default();
+        qbuf.clear();
         qbuf.resize(cands.len(), 0.0);
-        let cc_c = scratch.copy_of(ycos);
         let mut cross = std::mem::take(&mut scratch.cross);
         // Every slot is empty between searches: only another candidate count lays
         // them out again.
@@ -340,13 +349,7 @@ impl<'a> Search<'a> {
             hidden: &prior.hidden,
             scan_ready: false,
             floor,
-            resid: Resid {
-                dd_c,
-                dd_s,
-                cc_c,
-                cc_s,
-                cs,
-            },
+            resid,
             resid_at: None,
             saved: Vec::new(),
             cross,
