@@ -170,6 +170,21 @@ pub(crate) struct Search<'a> {
     qbuf: Vec<f64>,
     /// Selected functions in order.
     pub members: Vec<Member>,
+    /// While an iterative pass re-adds pairs: the number of members before them
+    /// (the revisited pairs and the fixed terms), 0 otherwise.
+    front: usize,
+    /// Per pair, its four columns with the first `p` members already subtracted
+    /// ([`FrontCols`]): the next revisits start from there.
+    front_cols: Vec<FrontCols>,
+}
+
+/// A pair's four columns (cos and sin function, each against every candidate's cos
+/// and sin) with the members before `p` subtracted, as a column walk leaves them
+/// after those members: valid while the model's first `p` members stay.
+struct FrontCols {
+    cand: usize,
+    p: usize,
+    cols: [Vec<f64>; 4],
 }
 
 impl Drop for Search<'_> {
@@ -181,6 +196,9 @@ impl Drop for Search<'_> {
             sc.bufs.extend(r.into_bufs());
         }
         sc.take_back(self.members.drain(..));
+        for c in self.front_cols.drain(..) {
+            sc.bufs.extend(c.cols);
+        }
         sc.bufs.push(std::mem::take(&mut self.qbuf));
         let mut cross = std::mem::take(&mut self.cross);
         for key in self.cross_used.drain(..) {
@@ -359,6 +377,8 @@ impl<'a> Search<'a> {
             qbuf,
             cands,
             members: Vec::new(),
+            front: 0,
+            front_cols: Vec::new(),
         }
     }
 
@@ -623,6 +643,7 @@ impl<'a> Search<'a> {
         let ac: Vec<f64> = self.members.iter().map(|m| m.colc[f] / m.d).collect();
         let mut as_: Vec<f64> = self.members.iter().map(|m| m.cols[f] / m.d).collect();
         let bufs = [(); 4].map(|_| self.take_buf(k));
+        let front_buf = self.front_buf(f);
         self.cross_of(f, false);
         self.cross_of(f, true);
         let (xc, xs) = (self.cross_at(f, false), self.cross_at(f, true));
@@ -636,7 +657,15 @@ impl<'a> Search<'a> {
         let [mut cc, mut cs, mut sc, mut ss] = bufs;
         let x = [&xc[..k], &xc[k..2 * k], &xs[..k], &xs[k..2 * k]];
         let out = [&mut cc[..], &mut cs[..], &mut sc[..], &mut ss[..]];
-        pair_columns(x, (&ac, &as_), &self.members, out);
+        let n = self.members.len();
+        let front = self.front_of(f, x, (&ac, &as_), front_buf);
+        let (p, src) = match &front {
+            Some(c) => (c.p, c.cols.each_ref().map(|v| &v[..])),
+            None => (0, x),
+        };
+        let tail = Some(as_[n]);
+        pair_walk(src, (&ac[p..n], &as_[p..n]), &self.members[p..n], out, tail);
+        self.front_cols.extend(front);
         let cos = Member {
             cand: f,
             sin: false,
@@ -647,6 +676,66 @@ impl<'a> Search<'a> {
             cols: cs,
         };
         (cos, (as_, sc, ss))
+    }
+
+    /// Pair `f`'s kept columns, taken out of `front_cols` (the caller puts them back),
+    /// or buffers for them when a pass re-adds pairs and none are kept yet.
+    fn front_buf(&mut self, f: usize) -> Result<FrontCols, Option<[Vec<f64>; 4]>> {
+        if let Some(i) = self.front_cols.iter().position(|c| c.cand == f) {
+            return Ok(self.front_cols.swap_remove(i));
+        }
+        let (k, front) = (self.cands.len(), self.front);
+        let keep = front > 0 && front <= self.members.len();
+        Err(keep.then(|| [(); 4].map(|_| self.take_buf(k))))
+    }
+
+    /// Pair `f`'s columns with the members before the pass's front subtracted, kept
+    /// for the next revisits: what `buf` holds ([`Search::front_buf`]) brought up to
+    /// that front, or `None` with nothing kept. Per element the subtractions are the
+    /// column walk's, in its order, so the columns keep their bits.
+    fn front_of(
+        &self,
+        f: usize,
+        x: [&[f64]; 4],
+        (ac, as_): (&[f64], &[f64]),
+        buf: Result<FrontCols, Option<[Vec<f64>; 4]>>,
+    ) -> Option<FrontCols> {
+        let (front, m) = (self.front, &self.members);
+        match buf {
+            Ok(mut c) => {
+                if c.p < front && front <= m.len() {
+                    let (p, q) = (c.p, front);
+                    let cols = c.cols.each_mut().map(|v| &mut v[..]);
+                    pair_walk_in_place(cols, (&ac[p..q], &as_[p..q]), &m[p..q]);
+                    c.p = q;
+                }
+                Some(c)
+            }
+            Err(None) => None,
+            Err(Some(mut cols)) => {
+                let out = cols.each_mut().map(|v| &mut v[..]);
+                pair_walk(x, (&ac[..front], &as_[..front]), &m[..front], out, None);
+                Some(FrontCols {
+                    cand: f,
+                    p: front,
+                    cols,
+                })
+            }
+        }
+    }
+
+    /// Forget the kept columns that subtract members from index `p` on (those
+    /// members are leaving the model).
+    fn forget_front_cols(&mut self, p: usize) {
+        let mut i = 0;
+        while i < self.front_cols.len() {
+            if self.front_cols[i].p > p {
+                let c = self.front_cols.swap_remove(i);
+                self.scratch.bufs.extend(c.cols);
+            } else {
+                i += 1;
+            }
+        }
     }
 
     /// A new member for function (f, f_sin) with D = `d`, C = `c`: its α against
@@ -749,6 +838,7 @@ impl<'a> Search<'a> {
     /// Drop every function from index `p` on, leaving the residuals as they are.
     fn drop_members(&mut self, p: usize) {
         let p = p.min(self.members.len());
+        self.forget_front_cols(p);
         self.scratch.take_back(self.members.drain(p..));
     }
 
@@ -1053,6 +1143,7 @@ impl Search<'_> {
         }
         let saved = self.saved.iter().map(|(sp, _)| *sp);
         let intact = saved.eq(ends.iter().copied()) && ends.last() == Some(&self.members.len());
+        self.forget_front_cols(it.start);
         let mut tail = self.members.split_off(it.start);
         tail.reverse();
         if !intact {
@@ -1083,13 +1174,7 @@ impl Search<'_> {
         // Released before the others are re-added: the scan fused into the
         // last re-add is the replacement's, which may pick `out` again.
         taken[out.cand] = false;
-        self.rewind(at.done);
-        let kept = self.re_add(
-            groups.drain(fixed..fixed + at.ahead),
-            taken,
-            it,
-            (changed, true),
-        );
+        let kept = self.re_add_ahead((groups, taken), it, at, changed);
         if kept.len() < at.ahead {
             self.break_tail(at);
         }
@@ -1126,6 +1211,25 @@ impl Search<'_> {
         groups.push(g);
         taken[i] = true;
         at.done += n;
+    }
+
+    /// Re-add the pairs still ahead after the revisited ones, the replacement's scan
+    /// fused into the last. They keep their columns less the revisited front
+    /// (`front_cols`), so the next revisit subtracts only what joins the front.
+    fn re_add_ahead(
+        &mut self,
+        (groups, taken): (&mut Vec<Group>, &mut [bool]),
+        it: &mut Iterative,
+        at: &Revisits,
+        changed: &mut bool,
+    ) -> Vec<Group> {
+        let fixed = it.fixed;
+        self.rewind(at.done);
+        self.front = at.done;
+        let pairs = groups.drain(fixed..fixed + at.ahead);
+        let kept = self.re_add(pairs, taken, it, (changed, true));
+        self.front = 0;
+        kept
     }
 
     /// The model's own functions no longer follow the revisited pairs: give them
@@ -1226,32 +1330,74 @@ fn new_columns(
     }
 }
 
-/// The columns of a pair's cos and sin members (`out`: cos-cos, cos-sin,
-/// sin-cos, sin-sin) from their raw products `x`: [`new_columns`] for both,
-/// the sin member's last α (`as_[m]`) against the new cos columns, with each
-/// earlier member's columns read once for both, up to four members per pass.
-fn pair_columns(x: [&[f64]; 4], (ac, as_): (&[f64], &[f64]), m: &[Member], out: [&mut [f64]; 4]) {
+/// A pair's four columns: `x` less members `m` (α `(ac, as_)`, as long as `m`), up to
+/// four members a pass, the sin columns ending with the cos term `tail` if given. Per
+/// element the members are subtracted in order, so where the walk starts and how it
+/// is cut into passes changes no bit.
+fn pair_walk(
+    x: [&[f64]; 4],
+    (ac, as_): (&[f64], &[f64]),
+    m: &[Member],
+    out: [&mut [f64]; 4],
+    tail: Option<f64>,
+) {
     let n = ac.len();
     let [oc, os, sc, ss] = out;
     if n == 0 {
         oc.copy_from_slice(x[0]);
         os.copy_from_slice(x[1]);
-        pair_tail(x[2], x[3], as_[0], (oc, os), (sc, ss));
+        match tail {
+            Some(t) => pair_tail(x[2], x[3], t, (oc, os), (sc, ss)),
+            None => {
+                sc.copy_from_slice(x[2]);
+                ss.copy_from_slice(x[3]);
+            }
+        }
         return;
     }
     let groups = n.div_ceil(4);
     for g in 0..groups {
-        let q = 4 * g;
-        let len = (n - q).min(4);
-        let last = q + len - 1;
-        let yc: [&[f64]; 4] = std::array::from_fn(|j| &m[(q + j).min(last)].colc[..]);
-        let ys: [&[f64]; 4] = std::array::from_fn(|j| &m[(q + j).min(last)].cols[..]);
         let src = (g == 0).then_some(x);
-        let tail = (g + 1 == groups).then_some(as_[n]);
-        let a = (&ac[q..q + len], &as_[q..q + len]);
-        let y = (&yc[..len], &ys[..len]);
-        pair_pass([&mut *oc, &mut *os, &mut *sc, &mut *ss], src, a, y, tail);
+        let t = tail.filter(|_| g + 1 == groups);
+        pair_group(
+            [&mut *oc, &mut *os, &mut *sc, &mut *ss],
+            src,
+            (ac, as_),
+            m,
+            (g, t),
+        );
     }
+}
+
+/// [`pair_walk`] of members `m` on columns already holding their start, in place.
+fn pair_walk_in_place(cols: [&mut [f64]; 4], a: (&[f64], &[f64]), m: &[Member]) {
+    let [oc, os, sc, ss] = cols;
+    for g in 0..a.0.len().div_ceil(4) {
+        pair_group(
+            [&mut *oc, &mut *os, &mut *sc, &mut *ss],
+            None,
+            a,
+            m,
+            (g, None),
+        );
+    }
+}
+
+/// Pass `g` of a column walk: members 4g.. (up to four) of `m`, from `src` if given.
+fn pair_group(
+    out: [&mut [f64]; 4],
+    src: Option<[&[f64]; 4]>,
+    (ac, as_): (&[f64], &[f64]),
+    m: &[Member],
+    (g, tail): (usize, Option<f64>),
+) {
+    let q = 4 * g;
+    let len = (ac.len() - q).min(4);
+    let last = q + len - 1;
+    let yc: [&[f64]; 4] = std::array::from_fn(|j| &m[(q + j).min(last)].colc[..]);
+    let ys: [&[f64]; 4] = std::array::from_fn(|j| &m[(q + j).min(last)].cols[..]);
+    let a = (&ac[q..q + len], &as_[q..q + len]);
+    pair_pass(out, src, a, (&yc[..len], &ys[..len]), tail);
 }
 
 simd_fn! {
