@@ -187,6 +187,16 @@ struct FrontCols {
     cols: [Vec<f64>; 4],
 }
 
+/// What a pair's column walk may start from ([`Search::front_buf`]).
+enum FrontStart {
+    /// Its kept columns.
+    Kept(FrontCols),
+    /// Nothing kept yet, and buffers to keep them in during a pass's re-adds.
+    Keep([Vec<f64>; 4]),
+    /// Nothing kept, and nothing to keep.
+    None,
+}
+
 impl Drop for Search<'_> {
     fn drop(&mut self) {
         let sc = &mut *self.scratch;
@@ -680,13 +690,16 @@ impl<'a> Search<'a> {
 
     /// Pair `f`'s kept columns, taken out of `front_cols` (the caller puts them back),
     /// or buffers for them when a pass re-adds pairs and none are kept yet.
-    fn front_buf(&mut self, f: usize) -> Result<FrontCols, Option<[Vec<f64>; 4]>> {
+    fn front_buf(&mut self, f: usize) -> FrontStart {
         if let Some(i) = self.front_cols.iter().position(|c| c.cand == f) {
-            return Ok(self.front_cols.swap_remove(i));
+            return FrontStart::Kept(self.front_cols.swap_remove(i));
         }
         let (k, front) = (self.cands.len(), self.front);
-        let keep = front > 0 && front <= self.members.len();
-        Err(keep.then(|| [(); 4].map(|_| self.take_buf(k))))
+        if front > 0 && front <= self.members.len() {
+            FrontStart::Keep([(); 4].map(|_| self.take_buf(k)))
+        } else {
+            FrontStart::None
+        }
     }
 
     /// Pair `f`'s columns with the members before the pass's front subtracted, kept
@@ -698,11 +711,11 @@ impl<'a> Search<'a> {
         f: usize,
         x: [&[f64]; 4],
         (ac, as_): (&[f64], &[f64]),
-        buf: Result<FrontCols, Option<[Vec<f64>; 4]>>,
+        buf: FrontStart,
     ) -> Option<FrontCols> {
         let (front, m) = (self.front, &self.members);
         match buf {
-            Ok(mut c) => {
+            FrontStart::Kept(mut c) => {
                 if c.p < front && front <= m.len() {
                     let (p, q) = (c.p, front);
                     let cols = c.cols.each_mut().map(|v| &mut v[..]);
@@ -711,8 +724,8 @@ impl<'a> Search<'a> {
                 }
                 Some(c)
             }
-            Err(None) => None,
-            Err(Some(mut cols)) => {
+            FrontStart::None => None,
+            FrontStart::Keep(mut cols) => {
                 let out = cols.each_mut().map(|v| &mut v[..]);
                 pair_walk(x, (&ac[..front], &as_[..front]), &m[..front], out, None);
                 Some(FrontCols {
