@@ -9,7 +9,7 @@ use std::path::Path;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rayon::prelude::*;
 
-use insbench::engine::Prepared;
+use insbench::experiment::Prepared;
 use insbench::scenario::Scenario;
 
 fn bench(c: &mut Criterion) {

@@ -8,7 +8,7 @@ use std::path::Path;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
 use insbench::earth::Earth;
-use insbench::engine::metrics::{
+use insbench::metrics::epoch::{
     EpochError, NavAccumulator, NavMetrics, RefEpoch, epoch_error, epoch_error_at,
 };
 use insbench::motion;

@@ -8,6 +8,9 @@ pub const A: f64 = 6_378_137.0;
 pub const E2: f64 = 0.006_694_379_990_14;
 /// Earth rotation rate, rad/s.
 pub const OMEGA_E: f64 = 7.292_115e-5;
+/// Standard gravity g₀ (CGPM 1901; ISO 80000-3), m/s² per g: the unit of every `_g`
+/// and `_mg` field, never the local gravity of a navigation equation.
+pub const G0: f64 = 9.80665;
 
 // Normal gravity coefficients (docs/design.md §3).
 const G_A1: f64 = 9.780_326_771_4;

@@ -108,3 +108,18 @@ impl Error {
         }
     }
 }
+
+/// Turn a toml error into "line L, column C: message" with the offending line quoted.
+pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
+    let msg = e.message().trim().to_string();
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            let src = text.lines().nth(line - 1).unwrap_or("").trim();
+            format!("line {line}, column {col}: {msg}\n    | {src}")
+        }
+        None => msg,
+    }
+}

@@ -11,7 +11,7 @@
 //!
 //! ```
 //! use std::path::Path;
-//! use insbench::engine::Prepared;
+//! use insbench::experiment::Prepared;
 //! use insbench::scenario::Scenario;
 //!
 //! let toml = r#"
@@ -41,8 +41,8 @@
 //! for (label, m) in labels.iter().zip(&run.methods) {
 //!     // 30 s unaided with the TG-6000 profile (10 mg accelerometer bias drift): about
 //!     // a hundred metres, not kilometres.
-//!     assert!(m.whole.horiz.max > 10.0 && m.whole.horiz.max < 1000.0);
-//!     println!("{label}: max horizontal error {:.2} m", m.whole.horiz.max);
+//!     assert!(m.metrics.whole.horiz.max > 10.0 && m.metrics.whole.horiz.max < 1000.0);
+//!     println!("{label}: max horizontal error {:.2} m", m.metrics.whole.horiz.max);
 //! }
 //! # Ok::<(), insbench::Error>(())
 //! ```
@@ -76,17 +76,19 @@ macro_rules! simd_fn {
 pub mod axis;
 pub mod denoise;
 pub mod earth;
-pub mod engine;
 pub mod error;
+pub mod experiment;
 pub mod imu;
 pub mod io;
 pub mod kf;
+pub mod metrics;
 pub mod motion;
 pub mod nav;
 #[cfg(feature = "python")]
 pub mod python;
 pub mod realdata;
 pub mod report;
+pub mod results;
 pub mod scenario;
 pub mod sensors;
 

@@ -6,8 +6,8 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
-use insbench::engine::{RunOptions, Shard};
 use insbench::io::Table;
+use insbench::results::{RunOptions, Shard};
 use insbench::scenario::Scenario;
 
 /// Simulation and benchmark suite for de-noising inertial sensors.
@@ -244,8 +244,8 @@ fn run_command(a: RunArgs) -> Result<()> {
 
 /// `insbench denoise`: one method of a config file over a user's log.
 fn denoise(method: &str, config: &Path, input: &Path, output: &Path) -> Result<()> {
-    let cfg = insbench::io::imu_log::DenoiseConfig::load(config)?;
-    let n = insbench::io::imu_log::denoise_log(&cfg, method, input, output)?;
+    let cfg = insbench::denoise::log::DenoiseConfig::load(config)?;
+    let n = insbench::denoise::log::denoise_log(&cfg, method, input, output)?;
     println!(
         "wrote {} ({n} samples de-noised with {method})",
         output.display()
@@ -255,22 +255,23 @@ fn denoise(method: &str, config: &Path, input: &Path, output: &Path) -> Result<(
 
 /// `insbench sweep`: the grid, its table and its map.
 fn sweep_command(sweep: &Path, out: &Path, jobs: Option<usize>) -> Result<()> {
-    let rep = insbench::engine::sweep::sweep(sweep, out, jobs)?;
-    println!("{}", rep.markdown);
+    insbench::results::sweep::sweep(sweep, out, jobs)?;
+    let md = insbench::report::sweep::write(out, &format!("Sweep {}", sweep.display()))?;
+    println!("{md}");
     println!("wrote {}", out.join("sweep.parquet").display());
     Ok(())
 }
 
 /// `insbench merge`: the shards into one folder, then its report.
 fn merge(dirs: &[PathBuf], out: &Path, no_report: bool) -> Result<()> {
-    let md = insbench::engine::merge(dirs, out)?;
-    println!("{md}");
+    insbench::results::merge(dirs, out)?;
+    println!("{}", insbench::report::summary::write(out)?);
     if no_report { Ok(()) } else { report(out) }
 }
 
 fn simulate(scenario: &Path, out: &Path, csv: bool) -> Result<()> {
     let s = Scenario::load(scenario)?;
-    let t = insbench::io::reference::reference_table(&s.reference()?);
+    let t = insbench::results::reference::reference_table(&s.reference()?);
     let p = out.join("reference.parquet");
     t.write_parquet(&p)?;
     println!("wrote {} ({} epochs)", p.display(), t.n_rows());
@@ -284,7 +285,7 @@ fn simulate(scenario: &Path, out: &Path, csv: bool) -> Result<()> {
 
 fn noise(scenario: &Path, runs: usize, out: &Path) -> Result<()> {
     let s = Scenario::load(scenario)?;
-    let all = insbench::engine::noisy_table(&s, runs)?;
+    let all = insbench::results::noise::noisy_table(&s, runs)?;
     let p = out.join("noisy.parquet");
     all.write_parquet(&p)?;
     println!("wrote {} ({runs} runs, {} rows)", p.display(), all.n_rows());
@@ -292,7 +293,7 @@ fn noise(scenario: &Path, runs: usize, out: &Path) -> Result<()> {
 }
 
 fn run(scenario: &Path, opts: &RunOptions, no_report: bool) -> Result<()> {
-    let rep = insbench::engine::run(scenario, opts)
+    let rep = insbench::results::run(scenario, opts)
         .with_context(|| format!("running {}", scenario.display()))?;
     eprintln!(
         "{}: {} runs computed, {} already present",
@@ -300,9 +301,9 @@ fn run(scenario: &Path, opts: &RunOptions, no_report: bool) -> Result<()> {
         rep.computed,
         rep.resumed
     );
-    match rep.summary_md {
-        Some(md) => {
-            println!("{md}");
+    match rep.summary {
+        Some(_) => {
+            println!("{}", insbench::report::summary::write(&rep.out)?);
             if !no_report {
                 report(&rep.out)?;
             }
@@ -330,9 +331,7 @@ fn report(dir: &Path) -> Result<()> {
     let sweep = dir.join("sweep.parquet");
     if sweep.exists() {
         // A sweep folder: its report is the map.
-        let t = Table::read_parquet(&sweep)?;
-        let title = format!("Sweep {}", dir.display());
-        insbench::report::map::Map::from_sweep(&t, &title).render(&dir.join("map"))?;
+        insbench::report::sweep::write(dir, &format!("Sweep {}", dir.display()))?;
         eprintln!("map: {}", dir.join("map.png").display());
         return Ok(());
     }
@@ -390,10 +389,11 @@ fn evaluate(a: &EvaluateArgs) -> Result<()> {
     };
     let ev = realdata::evaluate(&cfg, &opts)?;
     realdata::write(&ev, out)?;
+    let md = insbench::report::realdata::write_summary(&ev, out)?;
     if !no_report {
         insbench::report::realdata::write_report(&ev, out)?;
     }
-    print!("{}", ev.summary_md);
+    print!("{md}");
     let t = ev.timing;
     println!(
         "wrote {} ({} outage rows); time: load {:.2} s, de-noise {:.2} s, filter {:.2} s",

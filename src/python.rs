@@ -20,8 +20,8 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use crate::denoise::fos::{Fos, FosTerm};
 use crate::denoise::wavelet::Wavelet;
 use crate::denoise::{self, Segmentation};
-use crate::engine::{RunOptions, Shard};
 use crate::error::Error;
+use crate::results::{RunOptions, Shard};
 use crate::scenario::Scenario;
 
 /// Why a call failed: a library error or a caught panic.
@@ -248,7 +248,9 @@ fn run(
         ..Default::default()
     };
     let rep = compute(py, &prefix, move || {
-        Ok(crate::engine::run(&scenario, &opts)?)
+        let rep = crate::results::run(&scenario, &opts)?;
+        crate::report::summary::write(&rep.out)?;
+        Ok(rep)
     })?;
     Ok(rep.out.display().to_string())
 }
@@ -259,7 +261,7 @@ fn simulate(py: Python<'_>, scenario: PathBuf, out_file: PathBuf) -> PyResult<us
     compute(py, "", move || {
         let s = Scenario::load(&scenario)?;
         let r = s.reference()?;
-        let t = crate::io::reference::reference_table(&r);
+        let t = crate::results::reference::reference_table(&r);
         t.write_parquet(&out_file)?;
         Ok(t.n_rows())
     })

@@ -7,10 +7,12 @@ use serde::Deserialize;
 
 use crate::denoise::MethodConfig;
 use crate::earth::Earth;
-use crate::engine::EvaluationConfig;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, describe_toml_error};
 use crate::motion::{InitialConfig, MotionConfig};
+
+mod evaluation;
 use crate::sensors::ImuErrorConfig;
+pub use evaluation::{EvaluationConfig, OutageMode, Window};
 
 fn default_true() -> bool {
     true
@@ -206,7 +208,7 @@ impl Scenario {
             m.build(ctx)?
                 .check_segments(ctx, self.n_samples(), self.sample_rate_hz)?;
             if m.compensate == crate::denoise::Compensate::Nav
-                && self.evaluation.outage_mode == crate::engine::OutageMode::Kf
+                && self.evaluation.outage_mode == OutageMode::Kf
             {
                 // The prediction would come from a free-inertial solution that drifts for
                 // an hour; compensating from the filter's solution is not implemented.
@@ -227,7 +229,7 @@ impl Scenario {
         if let Some(g) = &self.gps {
             g.validate(ctx)?;
         }
-        if self.evaluation.outage_mode == crate::engine::OutageMode::Kf && self.gps.is_none() {
+        if self.evaluation.outage_mode == OutageMode::Kf && self.gps.is_none() {
             return Err(Error::invalid(
                 ctx,
                 "evaluation.outage_mode",
@@ -235,21 +237,6 @@ impl Scenario {
             ));
         }
         Ok(())
-    }
-}
-
-/// Turn a toml error into "line L, column C: message" with the offending line quoted.
-pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
-    let msg = e.message().trim().to_string();
-    match e.span() {
-        Some(span) => {
-            let before = &text[..span.start.min(text.len())];
-            let line = before.matches('\n').count() + 1;
-            let col = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-            let src = text.lines().nth(line - 1).unwrap_or("").trim();
-            format!("line {line}, column {col}: {msg}\n    | {src}")
-        }
-        None => msg,
     }
 }
 

@@ -6,8 +6,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use insbench::engine::sweep;
-use insbench::io::imu_log::{DenoiseConfig, read_log};
+use insbench::denoise::log::{DenoiseConfig, read_log};
+use insbench::results::sweep;
 use insbench::scenario::Scenario;
 use proptest::prelude::*;
 

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use insbench::denoise::compensate::{self, Compensated, NavFrame};
 use insbench::earth::{Earth, OMEGA_E};
-use insbench::engine::Prepared;
+use insbench::experiment::Prepared;
 use insbench::imu::ImuSeries;
 use insbench::nav::NavState;
 use insbench::scenario::Scenario;

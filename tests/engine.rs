@@ -6,8 +6,8 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use insbench::engine::{RunOptions, Shard, merge, run};
 use insbench::io::Table;
+use insbench::results::{RunOptions, Shard, merge, run};
 
 fn opts(out: &Path, jobs: usize, shard: Shard) -> RunOptions {
     RunOptions {
@@ -55,7 +55,7 @@ fn merged_shards_equal_an_unsharded_run() {
         .map(|k| {
             let p = dir.path().join(format!("part{k}"));
             let r = run(&s, &opts(&p, 1, Shard { index: k, count: 3 })).unwrap();
-            assert!(r.summary_md.is_none(), "a shard must not summarise alone");
+            assert!(r.summary.is_none(), "a shard must not summarise alone");
             p
         })
         .collect();
@@ -72,8 +72,8 @@ fn merged_shards_equal_an_unsharded_run() {
         assert_eq!(read(&whole, name), read(&merged, name), "{name} differs");
     }
     assert_eq!(
-        std::fs::read_to_string(whole.join("summary.md")).unwrap(),
-        std::fs::read_to_string(merged.join("summary.md")).unwrap()
+        insbench::report::summary::write(&whole).unwrap(),
+        insbench::report::summary::write(&merged).unwrap()
     );
     // A missing shard is an error, not a silently smaller result.
     let err = merge(&parts[..2], &dir.path().join("bad")).unwrap_err();
@@ -214,14 +214,14 @@ fn per_run_trajectories_and_nav_compensation_are_deterministic_across_threads() 
     let Some(insbench::io::Column::Str(metrics)) = summary.column("metric") else {
         panic!("no metric column");
     };
-    for name in insbench::engine::registry::summary_columns() {
+    for name in insbench::metrics::registry::summary_columns() {
         if name == "kf_mean_nis" || name.contains("outage") {
             continue;
         }
         assert!(runs.column(name).is_some(), "runs.parquet lacks {name}");
         assert!(metrics.iter().any(|m| m == name), "summary lacks {name}");
     }
-    let md = std::fs::read_to_string(a.join("summary.md")).unwrap();
+    let md = insbench::report::summary::write(&a).unwrap();
     for heading in [
         "gyro z RMSE (°/s)",
         "max heading error (°)",
@@ -369,8 +369,8 @@ fn parquet_files_carry_version_scenario_fingerprint_and_units() {
 #[test]
 fn series_written_as_they_are_made_equal_those_built_in_memory() {
     // The merge reads each kept run's own series files; its rows must be the in-memory tables.
-    use insbench::engine::Prepared;
-    use insbench::engine::runner::{SERIES_TABLES, TABLES, table};
+    use insbench::experiment::Prepared;
+    use insbench::results::schema::{ResultTable, table};
     use insbench::scenario::Scenario;
     let dir = tempfile::tempdir().unwrap();
     // Series runs 0 and 3 fall in different chunks of 4; 2 workers.
@@ -381,8 +381,8 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
     let seed = scenario.seed;
     let p = Prepared::new(scenario).unwrap();
     let outputs: Vec<_> = (0..6).map(|r| p.run(seed, r).unwrap()).collect();
-    for which in SERIES_TABLES {
-        let (name, mem) = (TABLES[which], table(&p, seed, &outputs, which).unwrap());
+    for which in ResultTable::SERIES {
+        let (name, mem) = (which.name(), table(&p, seed, &outputs, which));
         assert!(mem.n_rows() > 0, "{name}: the scenario keeps series");
         let file = read(&a, name);
         assert_eq!(file.names, mem.names, "{name}");
@@ -394,9 +394,9 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .filter(|n| {
-            SERIES_TABLES
+            ResultTable::SERIES
                 .iter()
-                .any(|&w| n.ends_with(&format!(".{}.parquet", TABLES[w])))
+                .any(|w| n.ends_with(&format!(".{}.parquet", w.name())))
         })
         .collect();
     series_files.sort();
@@ -405,7 +405,9 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
     let mut want: Vec<String> = [0, 3]
         .iter()
         .flat_map(|r| (0..methods).map(move |m| (r, m)))
-        .flat_map(|(r, m)| SERIES_TABLES.map(|w| format!("c00000.r{r}.m{m}.{}.parquet", TABLES[w])))
+        .flat_map(|(r, m)| {
+            ResultTable::SERIES.map(|w| format!("c00000.r{r}.m{m}.{}.parquet", w.name()))
+        })
         .collect();
     want.sort();
     assert_eq!(series_files, want);
@@ -415,7 +417,7 @@ fn series_written_as_they_are_made_equal_those_built_in_memory() {
 fn series_written_in_parts_merge_to_the_bytes_of_whole_files() {
     // A long kept run writes each series file in parts (their writers' metadata would
     // otherwise grow with the run); the merge reads the parts in order.
-    use insbench::engine::runner::{SERIES_TABLES, TABLES};
+    use insbench::results::ResultTable;
     let dir = tempfile::tempdir().unwrap();
     // FOS hands its signals on a 5 s segment (250 samples) at a time: 4 pieces a run,
     // and each of two methods has parts of its own.
@@ -444,14 +446,18 @@ fn series_written_in_parts_merge_to_the_bytes_of_whole_files() {
     };
     let (a, b) = (names(&whole), names(&parts));
     // Part 2 of FOS's signals of run 0 is there, and none of the whole run's.
-    let signals = TABLES[SERIES_TABLES[2]];
+    let signals = ResultTable::Signals.name();
     assert!(
         b.contains(&format!("c00000.r0.m1.p2.{signals}.parquet")),
         "{b:?}"
     );
     assert!(!a.iter().any(|n| n.contains(".p1.")), "{a:?}");
     assert!(b.len() > a.len());
-    for name in TABLES.iter().chain(&["summary"]) {
+    for name in ResultTable::ALL
+        .map(ResultTable::name)
+        .iter()
+        .chain(&["summary"])
+    {
         let f = format!("{name}.parquet");
         let (x, y) = (
             std::fs::read(whole.join(&f)).unwrap(),
@@ -466,7 +472,7 @@ fn a_kept_run_whose_series_cannot_be_written_fails_with_that_error_and_leaves_no
     // A kept run's series are written as each method makes them: when a file cannot be
     // written, the run stops with that file's error, and no part of the run's series,
     // written or half-written, is left for a later merge to read.
-    use insbench::engine::runner::{SERIES_TABLES, TABLES};
+    use insbench::results::ResultTable;
     let dir = tempfile::tempdir().unwrap();
     let fos = "[[method]]\nlabel = \"F\"\nkind = \"fos\"\nsegmentation = { segment_s = 1.0 }\n\
                params = { band_hz = [0.0, 5.0] }\n";
@@ -474,7 +480,7 @@ fn a_kept_run_whose_series_cannot_be_written_fails_with_that_error_and_leaves_no
     let out = dir.path().join("out");
     // The temporary name of the second part of F's signals in run 0 (50-sample pieces
     // of 37-row parts: made after the first part is closed) is taken by a folder.
-    let signals = TABLES[SERIES_TABLES[2]];
+    let signals = ResultTable::Signals.name();
     let blocked = out.join("chunks").join(format!(
         ".c00000.r0.m0.p1.{signals}.parquet.tmp-{}",
         std::process::id()
@@ -499,60 +505,12 @@ fn a_kept_run_whose_series_cannot_be_written_fails_with_that_error_and_leaves_no
     assert!(!out.join("chunks").join("c00000.done").exists());
 }
 
-#[test]
-fn a_folder_with_the_earlier_one_series_file_per_run_merges_to_the_same_bytes() {
-    // Earlier versions wrote a kept run's series as one file per table, the methods in
-    // order; the merge reads either layout into the same final files.
-    use insbench::engine::runner::{SERIES_TABLES, TABLES};
-    use insbench::io::table::TableWriter;
-    let dir = tempfile::tempdir().unwrap();
-    let s = common::small_scenario(dir.path(), 6, 4, common::BASIC_METHODS);
-    let a = dir.path().join("a");
-    run(&s, &opts(&a, 2, Shard::ALL)).unwrap();
-    let finals = |d: &Path| -> Vec<Vec<u8>> {
-        SERIES_TABLES
-            .iter()
-            .map(|&w| std::fs::read(d.join(format!("{}.parquet", TABLES[w]))).unwrap())
-            .collect()
-    };
-    let before = finals(&a);
-    let chunks = a.join("chunks");
-    let mut rewritten = 0;
-    for r in [0, 3] {
-        for &w in &SERIES_TABLES {
-            let per_method: Vec<_> = (0..8)
-                .map(|m| chunks.join(format!("c00000.r{r}.m{m}.{}.parquet", TABLES[w])))
-                .filter(|p| p.exists())
-                .collect();
-            let mut all = Table::read_parquet(&per_method[0]).unwrap();
-            for p in &per_method[1..] {
-                all.append(&Table::read_parquet(p).unwrap()).unwrap();
-            }
-            let legacy = chunks.join(format!("c00000.r{r}.{}.parquet", TABLES[w]));
-            let mut wr = TableWriter::create_intermediate(&legacy, all.schema(), &[]).unwrap();
-            wr.write(&all).unwrap();
-            wr.finish().unwrap();
-            per_method
-                .iter()
-                .for_each(|p| std::fs::remove_file(p).unwrap());
-            rewritten += per_method.len();
-        }
-    }
-    assert!(rewritten > 6, "several methods' files were joined");
-    let b = dir.path().join("b");
-    merge(std::slice::from_ref(&a), &b).unwrap();
-    assert!(
-        before == finals(&b),
-        "the earlier layout merges to other bytes"
-    );
-}
-
 /// Every result of one method in one run as text: Debug prints every float in its
 /// shortest round-trip form, so equal text is equal bits.
-fn method_bits(r: &insbench::engine::runner::MethodRun) -> String {
+fn method_bits(r: &insbench::experiment::MethodRun) -> String {
     format!(
         "{:?} {:?} {:?} {:?} {:?} {:?}",
-        r.whole, r.outages, r.rmse, r.fos_terms, r.kf, r.series
+        r.metrics.whole, r.metrics.outages, r.metrics.rmse, r.fos_terms, r.metrics.kf, r.series
     )
 }
 
@@ -575,7 +533,7 @@ fn methods_computed_in_step_give_the_bits_each_gives_alone() {
     // A run advances every method on the same noise piece by piece, and the pieces
     // differ: blocks for raw, segments of two lengths, the whole series for overlapping
     // segments and for a compensated method. None may change another's bits.
-    use insbench::engine::Prepared;
+    use insbench::experiment::Prepared;
     use insbench::scenario::Scenario;
     let prepared = |dir: &Path, m: &str| {
         std::fs::create_dir_all(dir).unwrap();
@@ -604,7 +562,7 @@ fn methods_computed_in_step_give_the_bits_each_gives_alone() {
 fn a_run_on_one_thread_and_on_four_gives_the_same_bits() {
     // Within a run the methods advance on the pool's threads at once and their segments
     // are made in parallel, then taken in order: the thread count must not show.
-    use insbench::engine::Prepared;
+    use insbench::experiment::Prepared;
     use insbench::scenario::Scenario;
     let dir = tempfile::tempdir().unwrap();
     let s = common::small_scenario(dir.path(), 4, 4, &STEP_METHODS.concat());
@@ -634,8 +592,8 @@ fn held_made_and_per_epoch_reference_terms_give_the_same_bits() {
     // A short reference is held with the reference side of every epoch error; a held
     // one without them computes it at each epoch; a long one is made again by every
     // run. Free-inertial and filtered runs alike must not see the difference.
-    use insbench::engine::Prepared;
-    use insbench::engine::refwindow::RefSource;
+    use insbench::experiment::Prepared;
+    use insbench::experiment::refwindow::RefSource;
     use insbench::scenario::Scenario;
     let gps = "[gps]\nrate_hz = 1.0\nhorizontal_cep50_m = 6.0\nvertical_p50_m = 11.0\n\
                velocity_sigma_mps = 0.06\n\n[gps.filter]\ninit_horizontal_sigma_m = 3.0\n\
@@ -682,13 +640,17 @@ fn held_made_and_per_epoch_reference_terms_give_the_same_bits() {
             let runs = [&kept, &computed, &made].map(|p| p.run(seed, run).unwrap());
             assert_eq!(runs[0].methods.len(), 2);
             // Debug prints every float in its shortest round-trip form: equal text, equal bits.
-            let bits = |o: &insbench::engine::RunOutput| {
+            let bits = |o: &insbench::experiment::RunOutput| {
                 o.methods
                     .iter()
                     .map(|r| {
                         format!(
                             "{:?} {:?} {:?} {:?} {:?}",
-                            r.whole, r.outages, r.kf, r.rmse, r.series
+                            r.metrics.whole,
+                            r.metrics.outages,
+                            r.metrics.kf,
+                            r.metrics.rmse,
+                            r.series
                         )
                     })
                     .collect::<Vec<_>>()
@@ -703,7 +665,7 @@ fn held_made_and_per_epoch_reference_terms_give_the_same_bits() {
                 bits(&runs[2]),
                 "kf {kf}, run {run}: made reference"
             );
-            assert!(runs[0].methods.iter().all(|m| m.kf.is_some() == kf));
+            assert!(runs[0].methods.iter().all(|m| m.metrics.kf.is_some() == kf));
         }
     }
 }

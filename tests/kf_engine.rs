@@ -3,9 +3,10 @@
 
 use std::path::Path;
 
-use insbench::engine::{OutageMode, RunOptions, Shard, run};
 use insbench::io::{Column, Table};
 use insbench::kf::{self, GpsConfig};
+use insbench::results::{RunOptions, Shard, run};
+use insbench::scenario::OutageMode;
 use insbench::scenario::Scenario;
 
 fn scenario_text(mode: &str, gps: &str) -> String {
@@ -341,7 +342,7 @@ fn road_scenarios_parse_with_the_paper_settings() {
 }
 
 /// Run 0 of the small scenario in `mode`, with its series kept or not.
-fn run_zero(mode: &str, gps: &str, keep: bool) -> insbench::engine::RunOutput {
+fn run_zero(mode: &str, gps: &str, keep: bool) -> insbench::experiment::RunOutput {
     let text = scenario_text(mode, gps);
     let text = if keep {
         text
@@ -349,7 +350,7 @@ fn run_zero(mode: &str, gps: &str, keep: bool) -> insbench::engine::RunOutput {
         text.replace("series_runs = [0]", "series_runs = []")
     };
     let scenario = Scenario::parse(&text, Path::new("kf-small.toml")).unwrap();
-    insbench::engine::Prepared::new(scenario)
+    insbench::experiment::Prepared::new(scenario)
         .unwrap()
         .run(11, 0)
         .unwrap()
@@ -357,18 +358,32 @@ fn run_zero(mode: &str, gps: &str, keep: bool) -> insbench::engine::RunOutput {
 
 #[test]
 fn metrics_taken_epoch_by_epoch_equal_those_of_the_stored_series() {
-    use insbench::engine::metrics::NavMetrics;
+    use insbench::metrics::NavMetrics;
     for (mode, gps) in [("kf", "[gps]\nrate_hz = 1.0"), ("free_inertial", "")] {
         let kept = run_zero(mode, gps, true);
         let unkept = run_zero(mode, gps, false);
         for (k, u) in kept.methods.iter().zip(&unkept.methods) {
             let s = k.series.as_ref().expect("run 0 is a series run");
             assert!(u.series.is_none());
-            assert_eq!(k.whole, NavMetrics::of(&s.errors), "{mode}: whole run");
-            assert_eq!(k.whole, u.whole, "{mode}: kept and unkept runs differ");
-            assert_eq!(k.outages.len(), 1);
-            assert_eq!(k.outages[0], NavMetrics::of(&s.outage_errors[0]), "{mode}");
-            assert_eq!(k.outages, u.outages, "{mode}: outage metrics");
+            assert_eq!(
+                k.metrics.whole,
+                NavMetrics::of(&s.errors),
+                "{mode}: whole run"
+            );
+            assert_eq!(
+                k.metrics.whole, u.metrics.whole,
+                "{mode}: kept and unkept runs differ"
+            );
+            assert_eq!(k.metrics.outages.len(), 1);
+            assert_eq!(
+                k.metrics.outages[0],
+                NavMetrics::of(&s.outage_errors[0]),
+                "{mode}"
+            );
+            assert_eq!(
+                k.metrics.outages, u.metrics.outages,
+                "{mode}: outage metrics"
+            );
             // 30 s at 50 Hz: the window's epochs k0..=k1.
             assert_eq!(s.outage_errors[0].len(), 30 * 50 + 1, "{mode}");
         }

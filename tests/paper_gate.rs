@@ -16,9 +16,9 @@
 
 use std::path::Path;
 
-use insbench::engine::metrics::{Distribution, win_rate};
-use insbench::engine::{RunOptions, run};
 use insbench::io::{Column, Table};
+use insbench::metrics::{Distribution, win_rate};
+use insbench::results::{RunOptions, run};
 
 const RUNS: usize = 20;
 

@@ -212,11 +212,14 @@ fn same_tables_for_one_and_two_threads() {
     let (a, b) = (run(1), run(2));
     assert_eq!(a.outages, b.outages);
     assert_eq!(a.runs, b.runs);
-    assert_eq!(a.summary_md, b.summary_md);
+    let summary = insbench::report::realdata::summary_markdown;
+    assert_eq!(summary(&a), summary(&b));
     assert_eq!(a.outages.n_rows(), 2 * 2 * 2);
     let dir = tempfile::tempdir().unwrap();
-    realdata::write(&a, &dir.path().join("a")).unwrap();
-    realdata::write(&b, &dir.path().join("b")).unwrap();
+    for (ev, d) in [(&a, "a"), (&b, "b")] {
+        realdata::write(ev, &dir.path().join(d)).unwrap();
+        insbench::report::realdata::write_summary(ev, &dir.path().join(d)).unwrap();
+    }
     for f in ["outages.parquet", "runs.parquet", "summary.md"] {
         assert_eq!(
             std::fs::read(dir.path().join("a").join(f)).unwrap(),

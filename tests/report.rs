@@ -5,8 +5,8 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use insbench::engine::{RunOptions, Shard, merge, run};
 use insbench::report::{allan_plot, write_report};
+use insbench::results::{RunOptions, Shard, merge, run};
 use insbench::sensors::allan::AllanPoint;
 
 /// NSY, WDN (wavelet) and FOS, so every figure family (including the paired FOS-over-WDN

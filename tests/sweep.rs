@@ -2,8 +2,8 @@
 
 mod common;
 
-use insbench::engine::sweep::sweep;
 use insbench::io::Column;
+use insbench::results::sweep::sweep;
 
 #[test]
 fn sweep_writes_one_row_per_variant_and_setting() {

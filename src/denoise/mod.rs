@@ -8,6 +8,7 @@
 pub mod butterworth;
 pub mod compensate;
 pub mod fos;
+pub mod log;
 pub mod moving_average;
 pub mod pieces;
 pub mod raw;

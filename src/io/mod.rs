@@ -2,8 +2,6 @@
 
 pub mod atomic;
 pub mod encode;
-pub mod imu_log;
-pub mod reference;
 pub mod rtklib;
 pub mod table;
 pub mod units;

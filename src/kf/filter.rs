@@ -424,7 +424,7 @@ mod tests {
 
     #[test]
     fn propagation_skipping_zeros_gives_the_dense_products_bits() {
-        // The old form, its products dense (Φ itself from `phi`, whose FT·FT the
+        // The dense form of the products (Φ itself from `phi`, whose FT·FT the
         // products' proptest checks): the covariance must keep its bits (a zero may
         // change sign only), from a diagonal P through 200 steps of a turning, climbing
         // vehicle.

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::denoise::MethodConfig;
+use crate::error::describe_toml_error;
 use crate::error::{Error, Result};
-use crate::scenario::describe_toml_error;
 
 fn d_delay() -> f64 {
     -0.125

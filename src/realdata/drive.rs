@@ -8,14 +8,12 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::config::EvalConfig;
 use crate::earth::Earth;
+use crate::earth::G0;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
 use crate::io::rtklib::{self, PosEpoch};
 use crate::kf::gps;
 use crate::nav::NavState;
-
-/// Standard gravity, m/s² per g.
-pub const G0: f64 = 9.80665;
 
 /// One GNSS epoch, times in seconds after the first epoch of the file.
 #[derive(Debug, Clone, Copy, PartialEq)]

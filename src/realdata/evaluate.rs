@@ -2,7 +2,6 @@
 //! filter with GNSS withheld in the outages, and write the tables and the
 //! summary (docs/realdata.md §5).
 
-use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
@@ -15,12 +14,10 @@ use super::config::EvalConfig;
 use super::drive::{Drive, Init};
 use super::filter::{OutageError, PassResult, PassSetup, run_pass};
 use crate::earth::Earth;
-use crate::engine::metrics::{Distribution, improvement_pct, win_rate};
-use crate::engine::registry::{MAX_HORIZ, MEAN_HORIZ};
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
-use crate::io::atomic::write_string;
 use crate::io::{Column, Table};
+use crate::metrics::registry::{MAX_HORIZ, MEAN_HORIZ};
 
 /// Command-line overrides.
 #[derive(Debug, Clone, Default)]
@@ -62,8 +59,12 @@ pub struct Evaluation {
     pub outages: Table,
     /// One row per method × run (× length).
     pub runs: Table,
-    /// The Markdown summary.
-    pub summary_md: String,
+    /// Every (method, placement) pass.
+    pub passes: Passes,
+    /// Index of the baseline method the improvements are over.
+    pub baseline: usize,
+    /// Whether the placements are random (else the config's explicit windows).
+    pub random: bool,
     /// Filter accuracy with GNSS on per method: (label, RMS m) of a pass without outages.
     pub gnss_rms: Vec<(String, f64)>,
     /// Timing.
@@ -78,6 +79,22 @@ pub struct Evaluation {
     pub methods: Vec<(String, String)>,
     /// Fixes as (t s, east m, north m) from the first epoch, for plan views.
     pub track_en: Vec<(f64, f64, f64)>,
+}
+
+/// The result of every method on every placement.
+#[derive(Debug, Clone)]
+pub struct Passes {
+    /// Number of placements.
+    pub placements: usize,
+    /// One result per (method, placement), method-major: index m·P + p.
+    pub results: Vec<PassResult>,
+}
+
+impl Passes {
+    /// The pass of method `m` on placement `p`.
+    pub fn result(&self, m: usize, p: usize) -> &PassResult {
+        &self.results[m * self.placements + p]
+    }
 }
 
 /// The usable span for outages: after the heading alignment, before the last fix.
@@ -228,11 +245,19 @@ fn evaluate_in_pool(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> 
     let labels: Vec<String> = cfg.methods.iter().map(|m| m.label.clone()).collect();
     let (outages, runs, series) = tables(&labels, &placements, &jobs, &results);
     let gnss_rms: Vec<(String, f64)> = labels.iter().cloned().zip(on).collect();
-    let summary_md = summary(cfg, &labels, &gnss_rms, &placements, &jobs, &results);
+    let baseline = labels
+        .iter()
+        .position(|l| l == cfg.baseline_label())
+        .unwrap_or(0);
     Ok(Evaluation {
         outages,
         runs,
-        summary_md,
+        passes: Passes {
+            placements: placements.len(),
+            results,
+        },
+        baseline,
+        random: cfg.outages.windows_s.is_none(),
         gnss_rms,
         timing: Timing {
             load_s: (t1 - t0).as_secs_f64(),
@@ -251,7 +276,8 @@ fn evaluate_in_pool(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> 
     })
 }
 
-/// All (method, placement) passes and the GNSS-on ones, in parallel since each is independent.
+/// All (method, placement) passes, method-major, and the GNSS-on ones, in parallel since
+/// each is independent.
 fn run_passes(
     setup: &PassSetup,
     imus: &[ImuSeries],
@@ -437,239 +463,10 @@ impl SeriesColumns {
 }
 
 /// One per-outage figure (max, mean or end error).
-type Metric = fn(&super::filter::OutageError) -> f64;
-
-fn f2(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x:.2}")
-    } else {
-        "–".into()
-    }
-}
-
-fn pct(base: f64, x: f64) -> String {
-    improvement_pct(base, x).map_or("–".into(), |p| format!("{p:+.1} %"))
-}
-
-/// Per-method values of one metric over every outage of the given placements, paired by order.
-fn per_outage(
-    m: usize,
-    ps: &[usize],
-    jobs: &[(usize, usize)],
-    results: &[PassResult],
-    f: fn(&super::filter::OutageError) -> f64,
-) -> Vec<f64> {
-    let mut v = Vec::new();
-    for &p in ps {
-        let j = jobs
-            .iter()
-            .position(|&x| x == (m, p))
-            .expect("every job ran");
-        v.extend(results[j].outages.iter().map(f));
-    }
-    v
-}
-
-fn summary(
-    cfg: &EvalConfig,
-    labels: &[String],
-    gnss_rms: &[(String, f64)],
-    placements: &[Placement],
-    jobs: &[(usize, usize)],
-    results: &[PassResult],
-) -> String {
-    let mut md = String::new();
-    let base = labels
-        .iter()
-        .position(|l| l == cfg.baseline_label())
-        .unwrap_or(0);
-    let _ = writeln!(md, "# {} — recorded drive, GNSS outages\n", cfg.name);
-    let _ = writeln!(
-        md,
-        "Filter accuracy with GNSS on throughout (RMS of the horizontal prediction error at the fixes used, before each update):\n"
-    );
-    let _ = writeln!(md, "| method | RMS (m) |\n|---|---|");
-    for (l, r) in gnss_rms {
-        let _ = writeln!(md, "| {l} | {r:.3} |");
-    }
-    md.push('\n');
-    let mut groups: Vec<f64> = Vec::new();
-    for p in placements {
-        if !groups.iter().any(|g| g.to_bits() == p.length_s.to_bits()) {
-            groups.push(p.length_s);
-        }
-    }
-    let random = cfg.outages.windows_s.is_none();
-    let passes = Passes {
-        labels,
-        base,
-        jobs,
-        results,
-    };
-    for g in groups {
-        let ps: Vec<usize> = (0..placements.len())
-            .filter(|&i| placements[i].length_s.to_bits() == g.to_bits())
-            .collect();
-        if random {
-            random_section(&mut md, &passes, g, &ps);
-        } else {
-            explicit_section(&mut md, &passes, &placements[ps[0]], ps[0]);
-        }
-    }
-    md
-}
-
-/// What every summary section reads, bundled so the section writers take few arguments.
-struct Passes<'a> {
-    /// Method labels, in config order.
-    labels: &'a [String],
-    /// Index of the baseline method the improvements are over.
-    base: usize,
-    /// (method, placement) of each result.
-    jobs: &'a [(usize, usize)],
-    /// One result per job.
-    results: &'a [PassResult],
-}
-
-impl Passes<'_> {
-    /// The pass of method `m` on placement `p`; every pair ran, so a miss is a bug.
-    fn result(&self, m: usize, p: usize) -> &PassResult {
-        &self.results[self.jobs.iter().position(|&x| x == (m, p)).expect("ran")]
-    }
-}
-
-/// Explicit windows are reported window by window, in the layout of the paper's Tables 5 and 6.
-fn explicit_section(md: &mut String, s: &Passes, pl: &Placement, p: usize) {
-    let labels = s.labels;
-    for (title, tab) in [
-        (
-            "Table 5 layout: max / mean horizontal error during each outage (m)",
-            5,
-        ),
-        (
-            "Table 6 layout: horizontal error at the end of each outage (m)",
-            6,
-        ),
-    ] {
-        let _ = writeln!(md, "## {title}\n");
-        let mut head = String::from("| outage | window (s) |");
-        let mut rule = String::from("|---|---|");
-        for l in labels {
-            let _ = write!(head, " {l} |");
-            rule.push_str("---|");
-        }
-        let _ = writeln!(md, "{head}\n{rule}");
-        for (i, w) in pl.windows.iter().enumerate() {
-            let mut row = format!("| {} | {:.0}–{:.0} |", i + 1, w.0, w.1);
-            for m in 0..labels.len() {
-                let o = &s.result(m, p).outages[i];
-                if tab == 5 {
-                    let _ = write!(row, " {} / {} |", f2(o.max_m), f2(o.mean_m));
-                } else {
-                    let _ = write!(row, " {} |", f2(o.end_m));
-                }
-            }
-            let _ = writeln!(md, "{row}");
-        }
-        explicit_means(md, s, p, tab);
-    }
-}
-
-/// The mean and improvement rows closing a Table 5 (`tab` 5) or 6 layout, as the paper's do.
-fn explicit_means(md: &mut String, s: &Passes, p: usize, tab: i32) {
-    let (labels, base) = (s.labels, s.base);
-    let mean = |m: usize, f: Metric| {
-        let r = s.result(m, p);
-        r.outages.iter().map(f).sum::<f64>() / r.outages.len() as f64
-    };
-    let mut row = String::from("| **mean** | |");
-    let mut imp = format!("| improvement over {} | |", labels[base]);
-    for m in 0..labels.len() {
-        if tab == 5 {
-            let (a, b) = (mean(m, |o| o.max_m), mean(m, |o| o.mean_m));
-            let _ = write!(row, " **{} / {}** |", f2(a), f2(b));
-            let _ = write!(
-                imp,
-                " {} / {} |",
-                pct(mean(base, |o| o.max_m), a),
-                pct(mean(base, |o| o.mean_m), b)
-            );
-        } else {
-            let a = mean(m, |o| o.end_m);
-            let _ = write!(row, " **{}** |", f2(a));
-            let _ = write!(imp, " {} |", pct(mean(base, |o| o.end_m), a));
-        }
-    }
-    let _ = writeln!(md, "{row}\n{imp}\n");
-}
-
-/// Random placements are too many to list, so each length gets statistics over all its outages.
-fn random_section(md: &mut String, s: &Passes, len: f64, ps: &[usize]) {
-    let (labels, base) = (s.labels, s.base);
-    random_intro(md, s, len, ps);
-    let metrics: [(&str, Metric); 3] = [
-        ("max", |o| o.max_m),
-        ("mean", |o| o.mean_m),
-        ("end", |o| o.end_m),
-    ];
-    for (m, l) in labels.iter().enumerate() {
-        for (name, f) in metrics {
-            let v = per_outage(m, ps, s.jobs, s.results, f);
-            let b = per_outage(base, ps, s.jobs, s.results, f);
-            let (Some(d), Some(db)) = (Distribution::of(&v), Distribution::of(&b)) else {
-                continue;
-            };
-            let win = if m == base {
-                "–".into()
-            } else {
-                format!("{:.0} %", 100.0 * win_rate(&v, &b))
-            };
-            let _ = writeln!(
-                md,
-                "| {l} | {name} (m) | {} [{}, {}] | {} [{}, {}] | {} | {win} |",
-                f2(d.mean),
-                f2(d.mean_ci_low),
-                f2(d.mean_ci_high),
-                f2(d.median),
-                f2(d.median_ci_low),
-                f2(d.median_ci_high),
-                if m == base {
-                    "–".into()
-                } else {
-                    pct(db.mean, d.mean)
-                },
-            );
-        }
-    }
-    md.push('\n');
-}
-
-/// Heading, reading guide and table head of a random section, so its statistics read right.
-fn random_intro(md: &mut String, s: &Passes, len: f64, ps: &[usize]) {
-    let (labels, base) = (s.labels, s.base);
-    let n_out: usize = ps.iter().map(|&p| s.result(0, p).outages.len()).sum();
-    let _ = writeln!(
-        md,
-        "## Random placements of {len} s outages ({} runs, {n_out} outages)\n",
-        ps.len()
-    );
-    let _ = writeln!(
-        md,
-        "Over the outages: mean [95 % interval of the mean], median [distribution-free 95 % interval]; improvement of the mean over {}; paired win rate = share of outages where the method's error is below {}'s.\n",
-        labels[base], labels[base]
-    );
-    let _ = writeln!(
-        md,
-        "| method | metric | mean [95 % CI] | median [95 % CI] | improvement | win rate vs {} |\n|---|---|---|---|---|---|",
-        labels[base]
-    );
-}
-
-/// Write `outages.parquet`, `runs.parquet`, `errors.parquet` and `summary.md` into `out`.
+/// Write `outages.parquet`, `runs.parquet` and `errors.parquet` into `out`.
 pub fn write(ev: &Evaluation, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     ev.outages.write_parquet(&out.join("outages.parquet"))?;
     ev.runs.write_parquet(&out.join("runs.parquet"))?;
-    ev.series.write_parquet(&out.join("errors.parquet"))?;
-    write_string(&out.join("summary.md"), &ev.summary_md)
+    ev.series.write_parquet(&out.join("errors.parquet"))
 }

@@ -6,8 +6,9 @@
 use nalgebra::{SVector, Vector3};
 
 use super::config::{EvalConfig, FilterSettings};
-use super::drive::{Drive, Fix, G0, Init};
+use super::drive::{Drive, Fix, Init};
 use crate::earth::Earth;
+use crate::earth::G0;
 use crate::imu::ImuSeries;
 use crate::kf::filter::{
     ATT, ErrorStateEkf, ImuNoise, Update, position_model, position_velocity_model,

@@ -9,5 +9,5 @@ pub mod filter;
 
 pub use config::EvalConfig;
 pub use drive::{Drive, Init};
-pub use evaluate::{EvalOptions, Evaluation, evaluate, write};
+pub use evaluate::{EvalOptions, Evaluation, Passes, Placement, evaluate, write};
 pub use filter::{PassResult, PassSetup, run_pass};

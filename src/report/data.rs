@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 use plotters::style::RGBColor;
 
 use super::style;
-use crate::engine::{OutageMode, SCENARIO_COPY};
 use crate::error::{Error, Result};
 use crate::io::{Column, Table};
+use crate::{results::SCENARIO_COPY, scenario::OutageMode};
 
 /// One compared method: its label (the identity in every table), kind and plot colour.
 #[derive(Debug, Clone)]
@@ -64,7 +64,7 @@ fn settings(dir: &Path) -> Result<Option<toml::Table>> {
     let text = std::fs::read_to_string(&p).map_err(|e| Error::read(&p, e))?;
     toml::from_str(&text).map(Some).map_err(|e| Error::Config {
         file: p,
-        message: crate::scenario::describe_toml_error(&text, &e),
+        message: crate::error::describe_toml_error(&text, &e),
     })
 }
 

@@ -6,9 +6,9 @@ use std::path::Path;
 use super::data::{Results, ints, select, sorted_by, values};
 use super::style::{self, LineFigure, LinePanel, Series};
 use super::{Figure, Section};
-use crate::engine::OutageMode;
 use crate::error::Result;
 use crate::io::Table;
+use crate::scenario::OutageMode;
 
 fn error_series(r: &Results, t: &Table, filters: &[(&str, i64)]) -> Vec<Series> {
     r.methods

@@ -47,6 +47,26 @@ fn param_of<'a>(params: &'a str, key: &str) -> Option<&'a str> {
         .find_map(|p| p.strip_prefix(key).and_then(|r| r.strip_prefix('=')))
 }
 
+/// The map's rows (settings, in first-seen order) and columns (method variants with
+/// parameters, in first-seen order).
+fn rows_and_columns(
+    setting: &[String],
+    variant: &[String],
+    params: &[String],
+) -> (Vec<String>, Vec<String>) {
+    let mut rows: Vec<String> = Vec::new();
+    let mut cols: Vec<String> = Vec::new();
+    for i in 0..setting.len() {
+        if !rows.contains(&setting[i]) {
+            rows.push(setting[i].clone());
+        }
+        if !params[i].is_empty() && !cols.contains(&variant[i]) {
+            cols.push(variant[i].clone());
+        }
+    }
+    (rows, cols)
+}
+
 impl Map {
     /// Build the map from a sweep table; the baseline's own column (all zeros) is left out.
     pub fn from_sweep(t: &Table, title: &str) -> Map {
@@ -60,16 +80,7 @@ impl Map {
             Some(Column::F64(v)) => v.clone(),
             _ => Vec::new(),
         };
-        let mut rows: Vec<String> = Vec::new();
-        let mut cols: Vec<String> = Vec::new();
-        for i in 0..setting.len() {
-            if !rows.contains(&setting[i]) {
-                rows.push(setting[i].clone());
-            }
-            if !params[i].is_empty() && !cols.contains(&variant[i]) {
-                cols.push(variant[i].clone());
-            }
-        }
+        let (rows, cols) = rows_and_columns(&setting, &variant, &params);
         let mut values = vec![vec![None; cols.len()]; rows.len()];
         let find = |row: &str, m: &str, comp: Option<&str>| {
             (0..setting.len()).find(|&i| {

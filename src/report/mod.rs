@@ -16,6 +16,8 @@ pub mod road;
 mod settings;
 mod signals;
 pub mod style;
+pub mod summary;
+pub mod sweep;
 pub mod tables;
 mod trajectory;
 
@@ -23,9 +25,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::axis::Axis;
-use crate::engine::OutageMode;
 use crate::error::{Error, Result};
 use crate::io::atomic::write_string;
+use crate::scenario::OutageMode;
 use crate::sensors::allan::AllanPoint;
 
 pub use montecarlo::{BoxStats, paired_improvement, quantile};

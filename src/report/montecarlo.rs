@@ -11,8 +11,10 @@ use plotters::prelude::*;
 use super::data::{Method, Results, ints, select, values};
 use super::style::{self, DrawResult, LegendEntry, LegendMark, Plot};
 use super::{Figure, Section};
-use crate::engine::registry::{MAX_HORIZ, MEAN_HORIZ, OUTAGE_AVG_MAX_HORIZ, OUTAGE_AVG_MEAN_HORIZ};
 use crate::error::Result;
+use crate::metrics::registry::{
+    MAX_HORIZ, MEAN_HORIZ, OUTAGE_AVG_MAX_HORIZ, OUTAGE_AVG_MEAN_HORIZ,
+};
 
 /// Quantile with linear interpolation between order statistics (Hyndman & Fan 1996, type 7).
 pub fn quantile(sorted: &[f64], q: f64) -> f64 {
@@ -563,8 +565,8 @@ mod tests {
 
     #[test]
     fn bins_follow_the_spread_and_leave_outliers_out() {
-        // 200 values evenly over [−5, 5] and one run at 400 %: the old full-range bins
-        // put nearly everything in one bin; Freedman–Diaconis over the robust range
+        // 200 values evenly over [−5, 5] and one run at 400 %: bins over the full range
+        // would put nearly everything in one bin; Freedman–Diaconis over the robust range
         // gives 2·IQR·n^(−1/3) = 2·5·201^(−1/3) ≈ 1.71 wide bins over [−5, 5], so 6.
         let mut v: Vec<f64> = (0..200).map(|i| -5.0 + 10.0 * i as f64 / 199.0).collect();
         v.push(400.0);

@@ -28,26 +28,9 @@ pub struct Psd {
 /// the conventions of `scipy.signal.welch(x, fs, 'hann', nperseg)`. Trailing samples that
 /// do not fill a segment are dropped.
 pub fn welch(x: &[f64], fs_hz: f64, nperseg: usize) -> Result<Psd> {
-    if !(fs_hz.is_finite() && fs_hz > 0.0) {
-        return Err(Error::invalid("welch", "fs_hz", "must be positive"));
-    }
-    if nperseg < 2 {
-        return Err(Error::invalid("welch", "nperseg", "must be at least 2"));
-    }
-    if x.len() < nperseg {
-        return Err(Error::invalid(
-            "welch",
-            "nperseg",
-            format!("{nperseg} exceeds the signal length {}", x.len()),
-        ));
-    }
+    check_welch(x, fs_hz, nperseg)?;
     let step = nperseg / 2;
-    let window: Vec<f64> = (0..nperseg)
-        .map(|i| {
-            let s = (std::f64::consts::PI * i as f64 / nperseg as f64).sin();
-            s * s
-        })
-        .collect();
+    let window = hann_periodic(nperseg);
     let s2: f64 = window.iter().map(|w| w * w).sum();
     let mut planner = RealFftPlanner::<f64>::new();
     let fft = planner.plan_fft_forward(nperseg);
@@ -89,6 +72,34 @@ pub fn welch(x: &[f64], fs_hz: f64, nperseg: usize) -> Result<Psd> {
         density,
         segments,
     })
+}
+
+/// Reject a rate, segment length or signal [`welch`] cannot work with.
+fn check_welch(x: &[f64], fs_hz: f64, nperseg: usize) -> Result<()> {
+    if !(fs_hz.is_finite() && fs_hz > 0.0) {
+        return Err(Error::invalid("welch", "fs_hz", "must be positive"));
+    }
+    if nperseg < 2 {
+        return Err(Error::invalid("welch", "nperseg", "must be at least 2"));
+    }
+    if x.len() < nperseg {
+        return Err(Error::invalid(
+            "welch",
+            "nperseg",
+            format!("{nperseg} exceeds the signal length {}", x.len()),
+        ));
+    }
+    Ok(())
+}
+
+/// The periodic Hann window of `n` samples, sin²(πi/n).
+fn hann_periodic(n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|i| {
+            let s = (std::f64::consts::PI * i as f64 / n as f64).sin();
+            s * s
+        })
+        .collect()
 }
 
 /// Segment length for a signal of `n` samples: the largest power of two giving at least

@@ -10,8 +10,8 @@ use super::data::{Method, Results, ints, select, values};
 use super::montecarlo::{paired_improvement, quantile};
 use super::style::num;
 use super::trajectory::outage_windows;
-use crate::engine::registry::{FINAL_HORIZ, MAX_HORIZ, MEAN_HORIZ};
 use crate::io::Table;
+use crate::metrics::registry::{FINAL_HORIZ, MAX_HORIZ, MEAN_HORIZ};
 
 /// The paper's method rows and the kind each stands for.
 const PAPER_METHODS: [(&str, &str); 3] = [("NSY", "raw"), ("WDN", "wavelet"), ("FOS", "fos")];

@@ -4,8 +4,8 @@ use std::fmt::Write as _;
 
 use super::data::Results;
 use super::style::num;
-use crate::engine::registry::{IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HORIZ, MEAN_HORIZ};
 use crate::io::{Column, Table};
+use crate::metrics::registry::{IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HORIZ, MEAN_HORIZ};
 
 /// A row of the paper's table: (label, kind, max m, mean m, improvement max %, mean %).
 pub type PaperRow = (

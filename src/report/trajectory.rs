@@ -59,8 +59,8 @@ pub fn figures(r: &Results, out: &Path, figs: &mut Vec<Figure>) -> Result<()> {
     });
     let name = "trajectory".to_string();
     let how = match r.outage_mode {
-        crate::engine::OutageMode::FreeInertial => "free-inertial",
-        crate::engine::OutageMode::Kf => "INS/GPS filter with GPS outages",
+        crate::scenario::OutageMode::FreeInertial => "free-inertial",
+        crate::scenario::OutageMode::Kf => "INS/GPS filter with GPS outages",
     };
     let title = format!("Horizontal trajectory, {how} (run {run})");
     let fig = style::plan_figure(

@@ -225,7 +225,7 @@ impl AllanSummary {
     /// Rows in the customary units of `kind` (the CLI's table), skipping read-offs that are absent.
     pub fn lines(&self, kind: SignalKind) -> Vec<SummaryLine> {
         let deg = 180.0 / std::f64::consts::PI;
-        let mg = 1.0 / (super::config::G0 * 1e-3);
+        let mg = 1.0 / (crate::earth::G0 * 1e-3);
         // (white name, white factor, white unit, BI factor, BI unit, RRW factor, RRW unit)
         let (wn, wf, wu, bf, bu, rf, ru) = match kind {
             SignalKind::Gyro => (

@@ -10,10 +10,9 @@ use super::gauss_markov::GmStart;
 use super::model::{AxisErrors, ErrorModel};
 use super::profiles::Profile;
 use crate::axis::Axis;
+use crate::earth::G0;
 use crate::error::{Error, Result};
 
-/// Standard gravity g₀ (CGPM 1901; ISO 80000-3), used for every `_mg` and `_g` field.
-pub const G0: f64 = 9.80665;
 const DEG: f64 = std::f64::consts::PI / 180.0;
 /// One milli-g in m/s².
 const MG: f64 = G0 * 1e-3;

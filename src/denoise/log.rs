@@ -9,10 +9,10 @@ use serde::Deserialize;
 
 use crate::axis::Axis;
 use crate::denoise::MethodConfig;
+use crate::error::describe_toml_error;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
 use crate::io::{Column, Table};
-use crate::scenario::describe_toml_error;
 
 /// Unit of the time column.
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, Default)]

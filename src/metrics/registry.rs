@@ -5,8 +5,8 @@
 //! The runs table, the summary (Parquet and Markdown) and the report iterate
 //! [`RUN_METRICS`]; adding a metric is one entry here (docs/metrics.md).
 
-use super::metrics::{NavMetrics, SeriesStats};
-use super::runner::MethodRun;
+use super::MethodMetrics;
+use super::epoch::{NavMetrics, SeriesStats};
 use crate::axis::Axis;
 
 /// Names of the metrics that tables, figures and the sweep refer to: each written once,
@@ -119,12 +119,12 @@ pub struct RunMetric {
     /// Summary table it appears in.
     pub group: Group,
     /// The value for one method in one run (`None` = not applicable).
-    pub value: fn(&MethodRun) -> Option<f64>,
+    pub value: fn(&MethodMetrics) -> Option<f64>,
     /// Column of its improvement over the baseline, in percent, if it has one.
     pub improvement: Option<&'static str>,
 }
 
-fn outage_avg(m: &MethodRun, f: fn(&NavMetrics) -> f64) -> Option<f64> {
+fn outage_avg(m: &MethodMetrics, f: fn(&NavMetrics) -> f64) -> Option<f64> {
     (!m.outages.is_empty()).then(|| m.outages.iter().map(f).sum::<f64>() / m.outages.len() as f64)
 }
 
@@ -133,7 +133,7 @@ const fn nav(
     label: &'static str,
     unit: Unit,
     group: Group,
-    value: fn(&MethodRun) -> Option<f64>,
+    value: fn(&MethodMetrics) -> Option<f64>,
     improvement: Option<&'static str>,
 ) -> RunMetric {
     RunMetric {
@@ -146,11 +146,11 @@ const fn nav(
     }
 }
 
-fn whole(m: &MethodRun) -> &NavMetrics {
+fn whole(m: &MethodMetrics) -> &NavMetrics {
     &m.whole
 }
 
-fn stats(m: &MethodRun, f: fn(&NavMetrics) -> &SeriesStats) -> &SeriesStats {
+fn stats(m: &MethodMetrics, f: fn(&NavMetrics) -> &SeriesStats) -> &SeriesStats {
     f(whole(m))
 }
 

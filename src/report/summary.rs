@@ -1,44 +1,51 @@
-//! Summaries over Monte Carlo runs: distributions per method and metric,
-//! improvements over the baseline, and paired win rates between methods.
+//! `summary.md`: the summary of a results folder as Markdown tables, made from its
+//! `runs.parquet` and `outages.parquet` with the numbers of the results' summary.
 
 use std::fmt::Write as _;
+use std::path::Path;
 
-use super::metrics::{Distribution, win_rate};
-use super::registry::{
-    self, FINAL_HORIZ, Group, IMP_FINAL_HORIZ, IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HORIZ,
-    MEAN_HORIZ, OUTAGE_AVG_MEAN_HORIZ, RunMetric, summary_columns,
-};
 use crate::denoise::Compensate;
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::io::atomic::write_string;
 use crate::io::{Column, Table};
+use crate::metrics::Distribution;
+use crate::metrics::registry::{
+    self, FINAL_HORIZ, Group, IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HORIZ, MEAN_HORIZ,
+    OUTAGE_AVG_MEAN_HORIZ, RunMetric,
+};
+use crate::metrics::win_rate;
+use crate::results::summary::{PAIRED_METRICS, methods, paired, values};
 
-/// Values of `metric` for `method`, in run order (NaN for nulls).
-fn values(t: &Table, method: &str, metric: &str, extra: Option<(&str, i64)>) -> Vec<f64> {
-    let (Some(Column::Str(m)), Some(Column::F64(v))) = (t.column("method"), t.column(metric))
-    else {
-        return Vec::new();
+/// Write `summary.md` of results folder `dir` and return its text.
+pub fn write(dir: &Path) -> Result<String> {
+    let runs = Table::read_parquet(&dir.join("runs.parquet"))?;
+    let outages_file = dir.join("outages.parquet");
+    let outages = if outages_file.exists() {
+        Table::read_parquet(&outages_file)?
+    } else {
+        Table::new()
     };
-    let filt = extra.and_then(|(name, val)| match t.column(name) {
-        Some(Column::I64(c)) => Some((c, val)),
-        _ => None,
-    });
-    (0..m.len())
-        .filter(|&i| m[i] == method && filt.is_none_or(|(c, val)| c[i] == val))
-        .map(|i| v[i].unwrap_or(f64::NAN))
-        .collect()
+    let scenario = match runs.column("scenario") {
+        Some(Column::Str(s)) => s.first().cloned().unwrap_or_default(),
+        _ => String::new(),
+    };
+    let md = markdown(&scenario, &runs, &outages);
+    write_string(&dir.join("summary.md"), &md)?;
+    Ok(md)
 }
 
-/// Methods in order of first appearance.
-fn methods(t: &Table) -> Vec<String> {
-    let mut out: Vec<String> = Vec::new();
-    if let Some(Column::Str(m)) = t.column("method") {
-        for x in m {
-            if !out.contains(x) {
-                out.push(x.clone());
-            }
-        }
+/// The Markdown summary of the runs and outage rows of one experiment.
+pub fn markdown(scenario: &str, runs: &Table, outages: &Table) -> String {
+    let methods = methods(runs);
+    let mut md = String::new();
+    if methods.is_empty() {
+        return md;
     }
-    out
+    position_table(&mut md, scenario, runs, &methods);
+    signal_and_attitude(&mut md, runs, &methods);
+    pair_table(&mut md, runs, &methods);
+    outage_table(&mut md, outages, &methods);
+    md
 }
 
 fn fmt(x: f64) -> String {
@@ -51,63 +58,6 @@ fn fmt(x: f64) -> String {
     } else {
         format!("{x:.3}")
     }
-}
-
-/// The summary table (long form: one row per method × metric) and its Markdown rendering.
-pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<(Table, String)> {
-    let methods = methods(runs);
-    if methods.is_empty() {
-        return Err(Error::Input("no runs to summarise".into()));
-    }
-    let rows = distribution_rows(scenario, runs, outages, &methods);
-    let mut md = String::new();
-    position_table(&mut md, scenario, runs, &methods);
-    signal_and_attitude(&mut md, runs, &methods);
-    let pair = pair_table(&mut md, scenario, runs, &methods);
-    outage_table(&mut md, outages, &methods);
-    let mut table = rows.finish();
-    let pairs = pair.finish();
-    // Pairwise rows share the long format: metric `win_rate_<metric>`, the opponent in `versus`.
-    table.append(&pairs)?;
-    Ok((table, md))
-}
-
-/// Distribution rows of every run metric and every outage metric, per method.
-fn distribution_rows(
-    scenario: &str,
-    runs: &Table,
-    outages: &Table,
-    methods: &[String],
-) -> SummaryRows {
-    let mut rows = SummaryRows::default();
-    for m in methods {
-        for metric in summary_columns() {
-            if let Some(d) = Distribution::of(&values(runs, m, metric, None)) {
-                rows.push(scenario, m, metric, &d);
-            }
-        }
-        let n_out = match outages.column("outage") {
-            Some(Column::I64(o)) => o.iter().copied().max().map_or(0, |x| x + 1),
-            _ => 0,
-        };
-        for o in 0..n_out {
-            for metric in [
-                MAX_HORIZ,
-                MEAN_HORIZ,
-                FINAL_HORIZ,
-                IMP_MAX_HORIZ,
-                IMP_MEAN_HORIZ,
-                IMP_FINAL_HORIZ,
-            ] {
-                let v = values(outages, m, metric, Some(("outage", o)));
-                if let Some(d) = Distribution::of(&v) {
-                    rows.push(scenario, m, &format!("outage{o}_{metric}"), &d);
-                }
-            }
-        }
-    }
-
-    rows
 }
 
 /// The position table of summary.md (the paper's Table 3 layout).
@@ -151,9 +101,8 @@ fn position_table(md: &mut String, scenario: &str, runs: &Table, methods: &[Stri
     }
 }
 
-/// The paired win-rate table of summary.md and its rows for summary.parquet.
-fn pair_table(md: &mut String, scenario: &str, runs: &Table, methods: &[String]) -> PairRows {
-    let mut pair = PairRows::default();
+/// The paired win-rate table of summary.md.
+fn pair_table(md: &mut String, runs: &Table, methods: &[String]) {
     if methods.len() > 1 {
         let _ = writeln!(
             md,
@@ -173,19 +122,14 @@ fn pair_table(md: &mut String, scenario: &str, runs: &Table, methods: &[String])
                     continue;
                 }
                 let mut cell = Vec::new();
-                for metric in [MAX_HORIZ, MEAN_HORIZ, OUTAGE_AVG_MEAN_HORIZ] {
+                for metric in PAIRED_METRICS
+                    .into_iter()
+                    .filter(|&m| m != OUTAGE_AVG_MEAN_HORIZ)
+                {
                     // Only runs where both methods have a finite value are compared.
-                    let (va, vb): (Vec<f64>, Vec<f64>) = values(runs, a, metric, None)
-                        .into_iter()
-                        .zip(values(runs, b, metric, None))
-                        .filter(|(x, y)| x.is_finite() && y.is_finite())
-                        .unzip();
+                    let (va, vb) = paired(runs, a, b, metric);
                     if !va.is_empty() {
-                        let w = win_rate(&va, &vb);
-                        pair.push(scenario, a, b, metric, va.len(), w);
-                        if metric != OUTAGE_AVG_MEAN_HORIZ {
-                            cell.push(format!("{:.0} %", w * 100.0));
-                        }
+                        cell.push(format!("{:.0} %", win_rate(&va, &vb) * 100.0));
                     }
                 }
                 let _ = write!(md, " {} |", cell.join(" / "));
@@ -193,8 +137,6 @@ fn pair_table(md: &mut String, scenario: &str, runs: &Table, methods: &[String])
             let _ = writeln!(md);
         }
     }
-
-    pair
 }
 
 /// The outage-window table of summary.md, when there are windows.
@@ -305,88 +247,5 @@ fn signal_and_attitude(md: &mut String, runs: &Table, methods: &[String]) {
             }
             let _ = writeln!(md);
         }
-    }
-}
-
-#[derive(Default)]
-struct SummaryRows {
-    scenario: Vec<String>,
-    method: Vec<String>,
-    versus: Vec<String>,
-    metric: Vec<String>,
-    n: Vec<i64>,
-    stats: [Vec<Option<f64>>; 10],
-}
-
-const STAT_NAMES: [&str; 10] = [
-    "mean",
-    "std",
-    "median",
-    "median_ci95_low",
-    "median_ci95_high",
-    "mean_ci95_low",
-    "mean_ci95_high",
-    "p05",
-    "p95",
-    "win_rate",
-];
-
-impl SummaryRows {
-    fn push(&mut self, scenario: &str, method: &str, metric: &str, d: &Distribution) {
-        self.scenario.push(scenario.into());
-        self.method.push(method.into());
-        self.versus.push(String::new());
-        self.metric.push(metric.into());
-        self.n.push(d.n as i64);
-        let v = [
-            d.mean,
-            d.std,
-            d.median,
-            d.median_ci_low,
-            d.median_ci_high,
-            d.mean_ci_low,
-            d.mean_ci_high,
-            d.p05,
-            d.p95,
-        ];
-        for (s, x) in self.stats.iter_mut().zip(v) {
-            s.push(Some(x));
-        }
-        self.stats[9].push(None);
-    }
-
-    fn finish(self) -> Table {
-        let mut t = Table::new();
-        t.push("scenario", Column::Str(self.scenario));
-        t.push("method", Column::Str(self.method));
-        t.push("versus", Column::Str(self.versus));
-        t.push("metric", Column::Str(self.metric));
-        t.push("n", Column::I64(self.n));
-        for (name, s) in STAT_NAMES.iter().zip(self.stats) {
-            t.push(*name, Column::F64(s));
-        }
-        t
-    }
-}
-
-#[derive(Default)]
-struct PairRows(SummaryRows);
-
-impl PairRows {
-    fn push(&mut self, scenario: &str, a: &str, b: &str, metric: &str, n: usize, w: f64) {
-        let r = &mut self.0;
-        r.scenario.push(scenario.into());
-        r.method.push(a.into());
-        r.versus.push(b.into());
-        r.metric.push(format!("win_rate_{metric}"));
-        r.n.push(n as i64);
-        for s in r.stats.iter_mut().take(9) {
-            s.push(None);
-        }
-        r.stats[9].push(Some(w));
-    }
-
-    fn finish(self) -> Table {
-        self.0.finish()
     }
 }

@@ -1,6 +1,8 @@
-//! Per-(N, R) tables of the FOS fast path: the zero-padded FFT plan, the
-//! closed-form candidate cross-product sums and a sine/cosine table for
-//! synthesis, cached so repeated segments of one length never re-plan.
+//! The candidate grid of one segment length: its candidates, the closed forms of their
+//! products before any term is selected (the priors), and the per-(N, R) tables of the
+//! FOS fast path (the zero-padded FFT plan, the closed-form candidate cross-product
+//! sums and a sine/cosine table for synthesis), cached so repeated segments of one
+//! length never re-plan.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -172,6 +174,63 @@ impl TableCache {
         map.insert((n, r), Arc::clone(&t));
         t
     }
+}
+
+/// One candidate frequency on the grid.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Cand {
+    /// Grid index k (ω = 2πk/L).
+    pub k: usize,
+    /// sin(ω n) exists (k ≠ 0 and 2k ≠ L).
+    pub has_sin: bool,
+    /// May be selected (the constant at index 0 is tracked but may be hidden).
+    pub selectable: bool,
+}
+
+/// D(m, m) and D(sin m, cos m) of every candidate before any function is
+/// selected: they depend on the grid only, so segments of one length share them.
+pub(crate) struct Prior {
+    pub(super) dd_c: Vec<f64>,
+    pub(super) dd_s: Vec<f64>,
+    pub(super) cs: Vec<f64>,
+    /// The candidates that may never be selected (the constant fitted first).
+    pub(super) hidden: Vec<usize>,
+}
+
+impl Prior {
+    /// The closed forms for `cands` on the grid of `t`.
+    pub fn new(t: &Tables, cands: &[Cand]) -> Prior {
+        let l = t.l as isize;
+        let mut p = Prior {
+            dd_c: Vec::with_capacity(cands.len()),
+            dd_s: Vec::with_capacity(cands.len()),
+            cs: Vec::with_capacity(cands.len()),
+            hidden: (cands.iter().enumerate())
+                .filter(|(_, c)| !c.selectable)
+                .map(|(i, _)| i)
+                .collect(),
+        };
+        for c in cands {
+            let two_k = wrap(2 * c.k as isize, l);
+            // cos² = ½(1 + cos 2ωn), sin² = ½(1 − cos 2ωn), sin·cos = ½ sin 2ωn.
+            p.dd_c.push(0.5 * (1.0 + t.sc[two_k]));
+            if c.has_sin {
+                p.dd_s.push(0.5 * (1.0 - t.sc[two_k]));
+                p.cs.push(0.5 * t.ss[two_k]);
+            } else {
+                p.dd_s.push(0.0);
+                p.cs.push(0.0);
+            }
+        }
+        p
+    }
+}
+
+/// Index of θ = 2πj/L in the tables for |j| ≤ L.
+#[inline]
+pub(super) fn wrap(j: isize, l: isize) -> usize {
+    let j = if j < 0 { j + l } else { j };
+    (if j >= l { j - l } else { j }) as usize
 }
 
 #[cfg(test)]

@@ -1,43 +1,9 @@
-//! Evaluation engine: Monte Carlo runs of every method on the same noise
-//! realisation, metrics against the reference, chunked Parquet results with
-//! resume, sharding and merging (docs/design.md §1, §9).
-
-pub mod fos_terms;
-pub mod metrics;
-pub mod navigate;
-mod pipeline;
-pub mod refwindow;
-pub mod registry;
-pub mod runner;
-pub mod store;
-pub mod summary;
-pub mod sweep;
+//! The `[evaluation]` section of a scenario: Monte Carlo run count, outage windows,
+//! which runs keep per-epoch series, chunk size, baseline and outage mode.
 
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
-
-pub use runner::{Prepared, RunOutput, Within};
-pub use store::{RunOptions, SCENARIO_COPY, Shard, merge, run};
-
-/// The noisy IMU of the first `runs` Monte Carlo runs of a scenario, with a `run` column
-/// (what `insbench noise` writes, for inspection and `insbench allan`).
-pub fn noisy_table(s: &crate::scenario::Scenario, runs: usize) -> Result<crate::io::Table> {
-    use crate::io::{Column, Table};
-    let r = s.reference()?;
-    let model = s.imu.resolve(&s.context())?;
-    let mut all = Table::new();
-    for run in 0..runs as u64 {
-        let noisy = crate::sensors::corrupt(&model, &r.imu, s.seed, run);
-        let mut t = Table::new();
-        t.push("run", Column::I64(vec![run as i64; noisy.len()]));
-        let imu = crate::io::reference::imu_table(&noisy);
-        t.names.extend(imu.names);
-        t.columns.extend(imu.columns);
-        all.append(&t)?;
-    }
-    Ok(all)
-}
 
 fn default_runs() -> usize {
     20

@@ -1,16 +1,21 @@
-//! The reference trajectory and IMU series as tables with SI column names.
+//! The reference trajectory and IMU series as tables with SI column names, and a
+//! results folder's `reference.parquet`.
 
 use std::ops::Range;
+use std::path::Path;
 use std::sync::Arc;
 
 use arrow_array::{ArrayRef, Float64Array, RecordBatch};
 use arrow_buffer::NullBuffer;
 use arrow_schema::{DataType, Field, Schema};
 
+use super::folder::Manifest;
 use crate::axis::Axis;
 use crate::error::{Error, Result};
+use crate::experiment::Prepared;
 use crate::imu::ImuSeries;
-use crate::io::{Column, Table};
+use crate::io::table::ROW_GROUP_ROWS;
+use crate::io::{Column, Table, TableWriter};
 use crate::motion::Reference;
 
 /// Columns of `reference.parquet`, in order.
@@ -98,4 +103,31 @@ pub fn imu_table(imu: &ImuSeries) -> Table {
         t.push_f64(axis.column(), imu.axis(axis).to_vec());
     }
     t
+}
+
+/// Write `reference.parquet` into results folder `out`, a row group at a time (no more
+/// of it is ever held).
+pub(crate) fn write_reference(prepared: &Prepared, manifest: &Manifest, out: &Path) -> Result<()> {
+    // One row group per write: the writer cuts a whole batch at its row groups and
+    // writes each as one piece, so these writes are the pieces it would make (the
+    // pages, hence the bytes, as for one batch), and only one row group is held.
+    // A made reference is made here once more, a row group at a time, and each block
+    // is dropped before its batch is written.
+    let path = out.join("reference.parquet");
+    let mut w: Option<TableWriter> = None;
+    let batch_of = reference_batch;
+    prepared
+        .reference
+        .for_each_block(ROW_GROUP_ROWS, batch_of, |batch| {
+            let w = match w.as_mut() {
+                Some(w) => w,
+                None => w.insert(TableWriter::create(
+                    &path,
+                    batch.schema(),
+                    &manifest.metadata(),
+                )?),
+            };
+            w.write_batch(&batch)
+        })?;
+    w.expect("at least one batch").finish()
 }

@@ -10,15 +10,14 @@
 //! would alone, so the results depend neither on the interleaving nor on the threads.
 
 use super::navigate::{Filtered, FreeInertial, Nav, NavCtx, PartOut, Series, SeriesPart};
-use super::runner::{
-    FosTerms, KfStats, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS, Within,
-};
+use super::refwindow::{RefSource, RefView};
+use super::{FosTerms, MethodRun, Prepared, RunOutput, SeriesSink, WRITE_SLICE_ROWS, Within};
 use crate::denoise::{Compensate, NavFrame, Piece, Pieces, compensate};
-use crate::engine::metrics::RmseAcc;
-use crate::engine::refwindow::{RefSource, RefView};
 use crate::error::Result;
 use crate::imu::ImuSeries;
 use crate::kf;
+use crate::metrics::epoch::RmseAcc;
+use crate::metrics::{KfStats, MethodMetrics};
 use crate::nav::NavState;
 use crate::sensors::Noise;
 use rayon::prelude::*;
@@ -169,7 +168,7 @@ impl<'a> MethodStream<'a> {
                 pieces: Pieces::new(m, c.n, c.fs_hz),
                 nav: c.nav(None, r),
                 rmse: [RmseAcc::default(); 6],
-                terms: FosTerms::new(c.p.spill_dir.as_deref()),
+                terms: FosTerms::default(),
             },
             _ => State::Whole,
         };
@@ -239,7 +238,7 @@ impl<'a> MethodStream<'a> {
             let piece = piece?;
             let a = piece.start();
             let y = pieces.record(piece);
-            terms.take_reports(pieces)?;
+            terms.take_reports(pieces);
             let block = std::array::from_fn(|i| y[i].as_slice());
             c.take((a, block), r, nav, rmse, out.as_deref_mut())?;
         }
@@ -375,16 +374,18 @@ fn finished(
 ) -> Result<MethodRun> {
     let navd = nav.finish(out)?;
     Ok(MethodRun {
-        whole: navd.whole,
-        outages: navd.outages,
-        rmse: rmse.map(|r| r.finish()),
+        metrics: MethodMetrics {
+            whole: navd.whole,
+            outages: navd.outages,
+            rmse: rmse.map(|r| r.finish()),
+            kf: navd.kf.map(|(s, sigma)| KfStats {
+                mean_nis: s.mean_nis,
+                updates: s.updates,
+                outage_end_horiz_sigma_m: sigma,
+            }),
+        },
         fos_terms,
         series: None,
-        kf: navd.kf.map(|(s, sigma)| KfStats {
-            mean_nis: s.mean_nis,
-            updates: s.updates,
-            outage_end_horiz_sigma_m: sigma,
-        }),
     })
 }
 

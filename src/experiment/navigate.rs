@@ -3,12 +3,12 @@
 //! or the INS/GPS filter. Metrics are taken epoch by epoch; a kept run's per-epoch
 //! series leave in pieces as they are made (docs/store.md).
 
+use super::refwindow::RefView;
 use crate::earth::Earth;
-use crate::engine::metrics::{EpochError, NavAccumulator, NavMetrics};
-use crate::engine::refwindow::RefView;
 use crate::error::Result;
 use crate::imu::ImuSeries;
 use crate::kf;
+use crate::metrics::epoch::{EpochError, NavAccumulator, NavMetrics};
 use crate::nav::{self, NavState};
 
 /// A piece of a kept run's per-epoch series of one method, handed on as it is made.

@@ -6,9 +6,16 @@
 //! The output is the model synthesised from the terms inside the synthesis
 //! range. Correlations with y come from one zero-padded real FFT of length
 //! L = N·R; candidate cross-products from the closed forms of docs/design.md §7.
+//!
+//! This file is the public face and the segment fit; the search is in `search.rs` and
+//! `iterative.rs`, the grid and its tables in `grid.rs`, the search's storage in
+//! `workspace.rs` and every speed loop in `kernels.rs` (docs/architecture.md).
 
+mod grid;
+mod iterative;
+mod kernels;
 mod search;
-mod tables;
+mod workspace;
 
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -21,8 +28,10 @@ use serde::Deserialize;
 
 use super::{Denoiser, SegmentDetail, params_from_table};
 use crate::error::{Error, Result};
-use search::{Cand, ConstMode, Prior, RunCfg, RunOut, Search, SharedCross, Stop};
-use tables::{TableCache, Tables, for_grid};
+use grid::{Cand, Prior, TableCache, Tables, for_grid};
+use kernels::{add_pair_rows, add_row_const, divide_all, dots, subtract_model};
+use search::{ConstMode, RunCfg, RunOut, Search};
+use workspace::{Scratch, SharedCross};
 
 /// One selected FOS term (a cos/sin pair at one frequency, or the constant).
 #[derive(Debug, Clone, PartialEq)]
@@ -290,7 +299,7 @@ struct FitScratch {
     /// Sampled rows of members whose frequency the tables do not keep.
     rows: Vec<f64>,
     /// The search's buffers.
-    search: search::Scratch,
+    search: Scratch,
 }
 
 thread_local! {
@@ -353,66 +362,6 @@ fn sampled_rows<'t>(s: &Search<'_>, t: &'t Tables, own: &'t mut Vec<f64>) -> Vec
         .collect()
 }
 
-/// Σ_n r(n)·p_m(n) for every row m of `rows`, each summed in n order from 0.0
-/// (as a single loop would), eight rows at a time so that the additions of
-/// different rows overlap instead of waiting on one another.
-fn dots(r: &[f64], rows: &[&[f64]], len: usize) -> Vec<f64> {
-    const B: usize = 8;
-    let mut out = vec![0.0; rows.len()];
-    for (blk, o) in rows.chunks(B).zip(out.chunks_mut(B)) {
-        dots_block(r, blk, len, o);
-    }
-    out
-}
-
-simd_fn! {
-    /// [`dots`] for up to eight rows.
-    fn dots_block(r: &[f64], blk: &[&[f64]], len: usize, out: &mut [f64]) {
-        let mut acc = [0.0f64; 8];
-        // A short block repeats its first row in the spare lanes, whose sums are
-        // dropped: one row summed alone is one chain of dependent additions, and
-        // the 5-row tail of a 13-member model cost more than the 8-row block.
-        let [p0, p1, p2, p3, p4, p5, p6, p7]: [&[f64]; 8] =
-            std::array::from_fn(|c| &blk[if c < blk.len() { c } else { 0 }][..len]);
-        // One zip over all nine slices: indexing eight slices kept in an array
-        // reloaded each length for its bounds check and kept the loop scalar.
-        let rows = r[..len].iter().zip(p0).zip(p1).zip(p2).zip(p3);
-        let rows = rows.zip(p4).zip(p5).zip(p6).zip(p7);
-        for ((((((((&ri, a), b), c), d), e), f), g), h) in rows {
-            for (acc, &p) in acc.iter_mut().zip(&[*a, *b, *c, *d, *e, *f, *g, *h]) {
-                *acc += ri * p;
-            }
-        }
-        let n = out.len();
-        out.copy_from_slice(&acc[..n]);
-    }
-}
-
-simd_fn! {
-    /// `resid(n) −= Σ_m a_m p_m(n)`, members subtracted in order per sample.
-    fn subtract_model(resid: &mut [f64], rows: &[&[f64]], a: &[f64]) {
-        let n = resid.len();
-        // Four members per walk over the residual (same subtractions in the same
-        // order per sample), so it is loaded and stored once per four rows.
-        let mut quads = rows.chunks_exact(4).zip(a.chunks_exact(4));
-        for (p, am) in &mut quads {
-            let (p0, p1, p2, p3) = (&p[0][..n], &p[1][..n], &p[2][..n], &p[3][..n]);
-            for ((((r, q0), q1), q2), q3) in resid.iter_mut().zip(p0).zip(p1).zip(p2).zip(p3) {
-                *r -= am[0] * q0;
-                *r -= am[1] * q1;
-                *r -= am[2] * q2;
-                *r -= am[3] * q3;
-            }
-        }
-        let done = rows.len() - rows.len() % 4;
-        for (row, am) in rows[done..].iter().zip(&a[done..]) {
-            for (r, p) in resid.iter_mut().zip(&row[..n]) {
-                *r -= am * p;
-            }
-        }
-    }
-}
-
 /// `out(n) += a_c cos(2πkn/L) + a_s sin(2πkn/L)`, with the sampled rows of the
 /// members where the model has them and the tables otherwise.
 fn synthesize(out: &mut [f64], ac: f64, as_: f64, rows: [Option<&[f64]>; 2], k: usize, t: &Tables) {
@@ -446,35 +395,6 @@ fn synthesize(out: &mut [f64], ac: f64, as_: f64, rows: [Option<&[f64]>; 2], k: 
         }
     };
     add_pair_rows(out, ac, &c[..n], as_, &s[..n]);
-}
-
-simd_fn! {
-    /// `out(n) += a_c c(n) + a_s s(n)`.
-    fn add_pair_rows(out: &mut [f64], ac: f64, c: &[f64], as_: f64, s: &[f64]) {
-        for ((o, c), s) in out.iter_mut().zip(c).zip(s) {
-            *o += ac * c + as_ * s;
-        }
-    }
-}
-
-simd_fn! {
-    /// `out(n) += a_c c(n) + z`.
-    fn add_row_const(out: &mut [f64], ac: f64, c: &[f64], z: f64) {
-        for (o, c) in out.iter_mut().zip(c) {
-            *o += ac * c + z;
-        }
-    }
-}
-
-simd_fn! {
-    /// `v(i) /= d` for every element: one correctly rounded division each, as a
-    /// scalar loop gives, on whole vectors (as scalar divisions they were the
-    /// hottest loop of the fit outside the FFT and the search).
-    fn divide_all(v: &mut [f64], d: f64) {
-        for x in v.iter_mut() {
-            *x /= d;
-        }
-    }
 }
 
 impl Fos {
@@ -600,7 +520,7 @@ impl Fos {
         Ok(FosFit {
             report: FosReport {
                 terms,
-                stop: out.stop.into(),
+                stop: out.stop,
                 mean_square: sp.mean_square * s2,
                 variance: sp.variance * s2,
                 mse: s.mse(sp.mean_square) * s2,
@@ -768,18 +688,6 @@ fn refined(s: &Search<'_>, rows: &[&[f64]], ys: Vec<f64>, n: usize) -> Vec<f64> 
         }
     }
     a
-}
-
-impl From<Stop> for StopReason {
-    fn from(s: Stop) -> StopReason {
-        match s {
-            Stop::MaxTerms => StopReason::MaxTerms,
-            Stop::MseRatio => StopReason::MseRatio,
-            Stop::WhiteNoise => StopReason::WhiteNoise,
-            Stop::Acceptance => StopReason::Acceptance,
-            Stop::NoCandidates => StopReason::NoCandidates,
-        }
-    }
 }
 
 impl FosFit {

@@ -5,11 +5,16 @@
 //! from the one before by the same operations.
 
 use crate::earth::Earth;
-use crate::engine::metrics::{EpochError, REF_HELD_MAX_EPOCHS, RefEpoch, epoch_error_at};
 use crate::error::Result;
 use crate::kf;
+use crate::metrics::epoch::{EpochError, RefEpoch, epoch_error_at};
 use crate::motion::{Generator, RefStream, Reference};
 use crate::nav::{self, NavState};
+
+/// Longest reference the runs hold whole, with its [`RefEpoch`] terms (6 MB of them):
+/// enough for the paper's runs, while a long road run makes its reference again epoch
+/// by epoch instead of holding 240 B per epoch (docs/store.md).
+pub const REF_HELD_MAX_EPOCHS: usize = 1 << 17;
 
 /// The reference of a scenario, or of one run of a per-run trajectory.
 pub enum RefSource {
@@ -53,7 +58,13 @@ impl RefSource {
         let n_epochs = generator.n_samples() + 1;
         if hold || n_epochs <= max_held {
             let reference = generator.reference()?;
-            let terms = RefEpoch::all(&generator.earth, &reference.states);
+            // Past the bound (held only for a compensated method) its epochs compute
+            // their own terms.
+            let terms = if n_epochs > REF_HELD_MAX_EPOCHS {
+                Vec::new()
+            } else {
+                RefEpoch::all(&generator.earth, &reference.states)
+            };
             return Ok(RefSource::Held { reference, terms });
         }
         let mut stream = generator.stream();
@@ -417,7 +428,7 @@ mod tests {
         for rows in [1000, 3001, n_epochs, n_epochs + 5] {
             let batches = |src: &RefSource| {
                 let mut v = Vec::new();
-                src.for_each_block(rows, crate::io::reference::reference_batch, |b| {
+                src.for_each_block(rows, crate::results::reference::reference_batch, |b| {
                     v.push(b);
                     Ok(())
                 })

@@ -1,0 +1,71 @@
+//! A sweep folder's text and figure: `sweep.md`, one row per setting × method variant
+//! with the median's 95 % interval, and the map (`map.png`, `map.svg`).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::error::Result;
+use crate::io::atomic::write_string;
+use crate::io::{Column, Table};
+
+/// Write `sweep.md` and the map of sweep folder `dir` (titled `title`) and return the
+/// Markdown.
+pub fn write(dir: &Path, title: &str) -> Result<String> {
+    let table = Table::read_parquet(&dir.join("sweep.parquet"))?;
+    let md = markdown(&table, title);
+    write_string(&dir.join("sweep.md"), &md)?;
+    super::map::Map::from_sweep(&table, title).render(&dir.join("map"))?;
+    Ok(md)
+}
+
+/// The sweep table as Markdown.
+pub fn markdown(t: &Table, title: &str) -> String {
+    let text = |name: &str| match t.column(name) {
+        Some(Column::Str(v)) => v.clone(),
+        _ => Vec::new(),
+    };
+    let num = |name: &str| match t.column(name) {
+        Some(Column::F64(v)) => v.clone(),
+        _ => vec![None; t.n_rows()],
+    };
+    let runs = match t.column("runs") {
+        Some(Column::I64(r)) => r.first().copied().unwrap_or(0),
+        _ => 0,
+    };
+    let (setting, variant) = (text("setting"), text("variant"));
+    let [med_max, med_mean, imp_max, imp_mean, win_max, win_mean] = [
+        "median_max_horiz_err_m",
+        "median_mean_horiz_err_m",
+        "median_improvement_max_horiz_pct",
+        "median_improvement_mean_horiz_pct",
+        "win_rate_vs_baseline_max_horiz",
+        "win_rate_vs_baseline_mean_horiz",
+    ]
+    .map(num);
+    let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.1}"));
+    let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.0} %", v * 100.0));
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# {title}: {runs} runs per combination\n\n| setting | method | median max horiz. error (m) | median mean horiz. error (m) | median improvement max / mean (%) | win rate vs baseline (max / mean) |\n|---|---|---|---|---|---|"
+    );
+    for i in 0..t.n_rows() {
+        let s = if setting[i].is_empty() {
+            "base"
+        } else {
+            &setting[i]
+        };
+        let _ = writeln!(
+            md,
+            "| {s} | {} | {} | {} | {} / {} | {} / {} |",
+            variant[i],
+            f(med_max[i]),
+            f(med_mean[i]),
+            f(imp_max[i]),
+            f(imp_mean[i]),
+            pct(win_max[i]),
+            pct(win_mean[i])
+        );
+    }
+    md
+}
