@@ -2,7 +2,8 @@
 //! modules of a lower layer. The imports are read from the sources: each `crate::`
 //! path (and `insbench::` in the binary) outside comments, strings and test modules.
 //!
-//! `cargo test --test architecture -- --nocapture` prints the module graph.
+//! `cargo test --test architecture -- --nocapture` prints the module graph;
+//! `INSBENCH_SRC=DIR` reads another tree instead (an older checkout's `src/`, say).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -270,7 +271,9 @@ fn file_imports(text: &str, binary: bool) -> BTreeSet<String> {
 
 /// Module → the other top-level modules it imports.
 fn graph() -> BTreeMap<String, BTreeSet<String>> {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let src = std::env::var_os("INSBENCH_SRC")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("src"));
     let mut g: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for file in rust_files(&src) {
         let Some(module) = module_of(&src, &file) else {
