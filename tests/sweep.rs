@@ -31,6 +31,26 @@ fn sweep_writes_one_row_per_variant_and_setting() {
     );
     let generated = std::fs::read_to_string(out.join("combo-001/scenario.toml")).unwrap();
     assert!(generated.contains("earth_rotation = false"), "{generated}");
+    // The report writes the sweep's text and map, and each combination's summary.
+    let md = insbench::report::sweep::write(&out, "Sweep test").unwrap();
+    assert!(
+        md.starts_with("# Sweep test: 3 runs per combination"),
+        "{md}"
+    );
+    assert_eq!(
+        md.lines().filter(|l| l.starts_with("| ")).count(),
+        1 + 8,
+        "{md}"
+    );
+    assert_eq!(std::fs::read_to_string(out.join("sweep.md")).unwrap(), md);
+    for f in [
+        "map.png",
+        "map.svg",
+        "combo-000/summary.md",
+        "combo-001/summary.md",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
     // A grid on a method the scenario does not have is an error naming the field.
     std::fs::write(&sw, "scenario = \"small.toml\"\nruns = 1\n[[vary]]\nmethod = \"X\"\nparam = \"a\"\nvalues = [1]\n").unwrap();
     let e = sweep(&sw, &dir.path().join("bad"), Some(1))

@@ -8,14 +8,32 @@ use crate::error::Result;
 use crate::io::atomic::write_string;
 use crate::io::{Column, Table};
 
-/// Write `sweep.md` and the map of sweep folder `dir` (titled `title`) and return the
-/// Markdown.
+/// Write `sweep.md` and the map of sweep folder `dir` (titled `title`), and each
+/// combination folder's `summary.md`; return the sweep's Markdown.
 pub fn write(dir: &Path, title: &str) -> Result<String> {
+    for combo in combination_folders(dir)? {
+        super::summary::write(&combo)?;
+    }
     let table = Table::read_parquet(&dir.join("sweep.parquet"))?;
     let md = markdown(&table, title);
     write_string(&dir.join("sweep.md"), &md)?;
     super::map::Map::from_sweep(&table, title).render(&dir.join("map"))?;
     Ok(md)
+}
+
+/// The results folders of a sweep's combinations (`combo-NNN` with a `runs.parquet`).
+fn combination_folders(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| crate::Error::read(dir, e))?;
+    let mut found: Vec<_> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            name.starts_with("combo-") && p.join("runs.parquet").exists()
+        })
+        .collect();
+    found.sort();
+    Ok(found)
 }
 
 /// The sweep table as Markdown.
