@@ -331,7 +331,7 @@ fn report(dir: &Path) -> Result<()> {
     let sweep = dir.join("sweep.parquet");
     if sweep.exists() {
         // A sweep folder: its report is the map.
-        insbench::report::sweep::write(dir, &format!("Sweep {}", dir.display()))?;
+        insbench::report::sweep::map(dir, &format!("Sweep {}", dir.display()))?;
         eprintln!("map: {}", dir.join("map.png").display());
         return Ok(());
     }

@@ -186,8 +186,8 @@ impl DenoiseConfig {
         } else {
             match self.input.acc_unit {
                 AccUnit::Mps2 => 1.0,
-                AccUnit::G => 9.806_65,
-                AccUnit::Mg => 9.806_65e-3,
+                AccUnit::G => crate::earth::G0,
+                AccUnit::Mg => crate::earth::G0 * 1e-3,
             }
         }
     }

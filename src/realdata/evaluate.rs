@@ -1,6 +1,6 @@
 //! `insbench evaluate`: de-noise a recorded drive with every method, run the
-//! filter with GNSS withheld in the outages, and write the tables and the
-//! summary (docs/realdata.md §5).
+//! filter with GNSS withheld in the outages, and write the tables (docs/realdata.md
+//! §5); the report writes the summary.
 
 use std::path::Path;
 use std::time::Instant;
@@ -462,7 +462,6 @@ impl SeriesColumns {
     }
 }
 
-/// One per-outage figure (max, mean or end error).
 /// Write `outages.parquet`, `runs.parquet` and `errors.parquet` into `out`.
 pub fn write(ev: &Evaluation, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;

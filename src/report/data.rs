@@ -40,7 +40,7 @@ pub struct Results {
     pub signals: Option<Table>,
     /// Long-form summary over runs.
     pub summary: Option<Table>,
-    /// The engine's Markdown summary.
+    /// The Markdown summary (`summary.md`), made from the runs and outage rows.
     pub summary_md: Option<String>,
     /// Methods in order of first appearance in runs.parquet.
     pub methods: Vec<Method>,
@@ -142,7 +142,11 @@ impl Results {
         };
         run_ids.sort_unstable();
         run_ids.dedup();
-        let summary_md = std::fs::read_to_string(dir.join("summary.md")).ok();
+        let outages = optional(dir, "outages.parquet")?;
+        let summary_md = {
+            let none = Table::new();
+            super::summary::markdown(&scenario, &runs, outages.as_ref().unwrap_or(&none))
+        };
         let outage_mode = match runs.column("outage_mode") {
             Some(Column::Str(s)) => s.first().and_then(|m| OutageMode::from_name(m)),
             _ => None,
@@ -151,12 +155,12 @@ impl Results {
         Ok(Results {
             dir: dir.to_path_buf(),
             scenario,
-            outages: optional(dir, "outages.parquet")?,
+            outages,
             errors: optional(dir, "errors.parquet")?,
             outage_errors: optional(dir, "outage_errors.parquet")?,
             signals: optional(dir, "signals.parquet")?,
             summary: optional(dir, "summary.parquet")?,
-            summary_md,
+            summary_md: Some(summary_md),
             outage_mode,
             settings: settings(dir)?,
             seed: recorded_seed(dir)?,
@@ -167,7 +171,7 @@ impl Results {
         })
     }
 
-    /// The improvement baseline, by the engine's rule: `evaluation.baseline`, else the first
+    /// The improvement baseline, by the experiment's rule: `evaluation.baseline`, else the first
     /// raw method.
     pub fn baseline(&self) -> Option<&Method> {
         let named = self

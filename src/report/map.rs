@@ -76,7 +76,7 @@ impl Map {
             strs(t, "method"),
             strs(t, "params"),
         );
-        let imp = match t.column("median_improvement_max_horiz_pct") {
+        let imp = match t.column(crate::results::sweep::MEDIAN_IMP_MAX) {
             Some(Column::F64(v)) => v.clone(),
             _ => Vec::new(),
         };

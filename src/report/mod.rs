@@ -246,7 +246,7 @@ fn markdown(r: &data::Results, rows: &[tables::Row], figs: &[Figure]) -> String 
         }
     }
     if let Some(s) = &r.summary_md {
-        let _ = writeln!(md, "## Engine summary (summary.md)\n");
+        let _ = writeln!(md, "## Monte Carlo summary (summary.md)\n");
         for line in s.lines() {
             // Demote the summary's headings below this page's.
             if line.starts_with('#') {
@@ -317,7 +317,7 @@ fn html_page(
         html_figures(&mut h, &in_s, out)?;
     }
     if let Some(s) = &r.summary_md {
-        let _ = writeln!(h, "<h2>Engine summary (summary.md)</h2>");
+        let _ = writeln!(h, "<h2>Monte Carlo summary (summary.md)</h2>");
         h.push_str(&html::markdown_to_html(s, 2));
     }
     h.push_str("</body>\n</html>\n");

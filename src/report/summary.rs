@@ -14,12 +14,14 @@ use crate::metrics::registry::{
     OUTAGE_AVG_MEAN_HORIZ, RunMetric,
 };
 use crate::metrics::win_rate;
+use crate::results::ResultTable;
 use crate::results::summary::{PAIRED_METRICS, methods, paired, values};
 
 /// Write `summary.md` of results folder `dir` and return its text.
 pub fn write(dir: &Path) -> Result<String> {
-    let runs = Table::read_parquet(&dir.join("runs.parquet"))?;
-    let outages_file = dir.join("outages.parquet");
+    let file = |t: ResultTable| dir.join(format!("{}.parquet", t.name()));
+    let runs = Table::read_parquet(&file(ResultTable::Runs))?;
+    let outages_file = file(ResultTable::Outages);
     let outages = if outages_file.exists() {
         Table::read_parquet(&outages_file)?
     } else {

@@ -7,6 +7,10 @@ use std::path::Path;
 use crate::error::Result;
 use crate::io::atomic::write_string;
 use crate::io::{Column, Table};
+use crate::results::ResultTable;
+use crate::results::sweep::{
+    COMBO_PREFIX, MEDIAN_IMP_MAX, MEDIAN_IMP_MEAN, MEDIAN_MAX, MEDIAN_MEAN, WIN_MAX, WIN_MEAN,
+};
 
 /// Write `sweep.md` and the map of sweep folder `dir` (titled `title`), and each
 /// combination folder's `summary.md`; return the sweep's Markdown.
@@ -21,15 +25,22 @@ pub fn write(dir: &Path, title: &str) -> Result<String> {
     Ok(md)
 }
 
+/// Draw the map of sweep folder `dir` again (`map.png`, `map.svg`), titled `title`.
+pub fn map(dir: &Path, title: &str) -> Result<()> {
+    let table = Table::read_parquet(&dir.join("sweep.parquet"))?;
+    super::map::Map::from_sweep(&table, title).render(&dir.join("map"))
+}
+
 /// The results folders of a sweep's combinations (`combo-NNN` with a `runs.parquet`).
 fn combination_folders(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
     let entries = std::fs::read_dir(dir).map_err(|e| crate::Error::read(dir, e))?;
+    let runs = format!("{}.parquet", ResultTable::Runs.name());
     let mut found: Vec<_> = entries
         .flatten()
         .map(|e| e.path())
         .filter(|p| {
             let name = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            name.starts_with("combo-") && p.join("runs.parquet").exists()
+            name.starts_with(COMBO_PREFIX) && p.join(runs.as_str()).exists()
         })
         .collect();
     found.sort();
@@ -52,12 +63,12 @@ pub fn markdown(t: &Table, title: &str) -> String {
     };
     let (setting, variant) = (text("setting"), text("variant"));
     let [med_max, med_mean, imp_max, imp_mean, win_max, win_mean] = [
-        "median_max_horiz_err_m",
-        "median_mean_horiz_err_m",
-        "median_improvement_max_horiz_pct",
-        "median_improvement_mean_horiz_pct",
-        "win_rate_vs_baseline_max_horiz",
-        "win_rate_vs_baseline_mean_horiz",
+        MEDIAN_MAX,
+        MEDIAN_MEAN,
+        MEDIAN_IMP_MAX,
+        MEDIAN_IMP_MEAN,
+        WIN_MAX,
+        WIN_MEAN,
     ]
     .map(num);
     let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.1}"));

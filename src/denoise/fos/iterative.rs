@@ -1,9 +1,9 @@
 //! Iterative FOS (docs/design.md §7): after the greedy search, each pass revisits
 //! every free pair once: take it out, refit the others, and put the best candidate
-//! (possibly itself) back. The plain form of a pass is [`Search::pass_rotating`],
-//! which rebuilds the model in the rotated order for every revisit; [`Search::pass`]
-//! keeps the pairs already revisited in front instead, with the same model to the bit
-//! (docs/fos-fast-path.md), and the tests compare the two.
+//! (possibly itself) back. The plain form of a pass is `Search::pass_rotating` (built
+//! for the tests), which rebuilds the model in the rotated order for every revisit;
+//! [`Search::pass`] keeps the pairs already revisited in front instead, with the same
+//! model to the bit (docs/fos-fast-path.md), and the tests compare the two.
 
 use super::search::Member;
 use super::search::NEGLIGIBLE_Q;

@@ -2,7 +2,7 @@
 //! IEEE operations element by element, compiled for AVX2 where the CPU has it) or a
 //! const-generic body one inlines into. Each keeps, per element, the operations of the
 //! plain loop it replaces, in the same order, so the bits of the plain algorithm
-//! (docs/fos-fast-path.md); the tests of `search.rs` and `iterative.rs` compare them.
+//! (docs/fos-fast-path.md); the tests in `search/tests.rs` compare them.
 //!
 //! The search's column and residual passes come first, then the fit's own loops
 //! (correlations, residual and synthesis).
@@ -407,7 +407,7 @@ fn pair_q(dc: f64, cc: f64, dds: f64, ccs: f64, cs: f64, p2c: f64, p2s: f64, flo
 }
 
 simd_fn! {
-    /// [`Search::eval`]'s Q for every candidate at once, −∞ where neither function
+    /// The Q of `Search::eval` for every candidate at once, −∞ where neither function
     /// is usable: branch-free, so the divisions vectorize, with the same operations
     /// per candidate (hence the same bits). A candidate without sin has p2s = 0,
     /// which the guard refuses, so `has_sin` needs no test.

@@ -7,9 +7,10 @@
 //! range. Correlations with y come from one zero-padded real FFT of length
 //! L = N·R; candidate cross-products from the closed forms of docs/design.md §7.
 //!
-//! This file is the public face and the segment fit; the search is in `search.rs` and
-//! `iterative.rs`, the grid and its tables in `grid.rs`, the search's storage in
-//! `workspace.rs` and every speed loop in `kernels.rs` (docs/architecture.md).
+//! This file is the public face and the segment fit; the parameters are in `params.rs`,
+//! the search in `search.rs` and `iterative.rs`, the grid and its tables in `grid.rs`,
+//! the search's storage in `workspace.rs` and every speed loop in `kernels.rs`
+//! (docs/architecture.md).
 
 mod grid;
 mod iterative;
