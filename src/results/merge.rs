@@ -305,11 +305,6 @@ impl<'a> Shards<'a> {
 ///
 /// Rows are streamed run by run, so memory does not grow with the number of runs.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table> {
-    merge_into(dirs, out)
-}
-
-/// [`merge`]: the reference and the scenario copy, every table, then the summary.
-pub(crate) fn merge_into(dirs: &[PathBuf], out: &Path) -> Result<Table> {
     let shards = Shards::open(dirs)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     copy_reference(dirs, out, shards.first())?;

@@ -151,7 +151,7 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
     drop(prepared);
     let summary = if opts.shard.count == 1 {
         // On the workers, which encode each final file's columns side by side.
-        Some(pool.install(|| merge::merge_into(std::slice::from_ref(&out), &out))?)
+        Some(pool.install(|| merge(std::slice::from_ref(&out), &out))?)
     } else {
         None
     };
