@@ -145,16 +145,14 @@ fn char_literal_end(b: &[u8], i: usize) -> Option<usize> {
         let close = b[i + 2..].iter().position(|&c| c == b'\'')?;
         return Some(i + 3 + close);
     }
-    // One UTF-8 character, then the closing quote.
-    let s = std::str::from_utf8(&b[i + 1..(i + 6).min(b.len())])
-        .ok()
-        .or_else(|| {
-            (2..6)
-                .rev()
-                .find_map(|n| std::str::from_utf8(b.get(i + 1..i + n)?).ok())
-        })?;
-    let c = s.chars().next()?;
-    let end = i + 1 + c.len_utf8();
+    // One UTF-8 character (its length from its first byte), then the closing quote.
+    let len = match *b.get(i + 1)? {
+        c if c < 0x80 => 1,
+        c if c >= 0xF0 => 4,
+        c if c >= 0xE0 => 3,
+        _ => 2,
+    };
+    let end = i + 1 + len;
     (b.get(end) == Some(&b'\'')).then_some(end + 1)
 }
 

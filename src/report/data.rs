@@ -41,7 +41,7 @@ pub struct Results {
     /// Long-form summary over runs.
     pub summary: Option<Table>,
     /// The Markdown summary (`summary.md`), made from the runs and outage rows.
-    pub summary_md: Option<String>,
+    pub summary_md: String,
     /// Methods in order of first appearance in runs.parquet.
     pub methods: Vec<Method>,
     /// Distinct run numbers, ascending.
@@ -160,7 +160,7 @@ impl Results {
             outage_errors: optional(dir, "outage_errors.parquet")?,
             signals: optional(dir, "signals.parquet")?,
             summary: optional(dir, "summary.parquet")?,
-            summary_md: Some(summary_md),
+            summary_md,
             outage_mode,
             settings: settings(dir)?,
             seed: recorded_seed(dir)?,

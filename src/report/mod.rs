@@ -245,7 +245,8 @@ fn markdown(r: &data::Results, rows: &[tables::Row], figs: &[Figure]) -> String 
             );
         }
     }
-    if let Some(s) = &r.summary_md {
+    if !r.summary_md.is_empty() {
+        let s = &r.summary_md;
         let _ = writeln!(md, "## Monte Carlo summary (summary.md)\n");
         for line in s.lines() {
             // Demote the summary's headings below this page's.
@@ -316,7 +317,8 @@ fn html_page(
         );
         html_figures(&mut h, &in_s, out)?;
     }
-    if let Some(s) = &r.summary_md {
+    if !r.summary_md.is_empty() {
+        let s = &r.summary_md;
         let _ = writeln!(h, "<h2>Monte Carlo summary (summary.md)</h2>");
         h.push_str(&html::markdown_to_html(s, 2));
     }

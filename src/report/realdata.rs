@@ -13,7 +13,7 @@ use crate::io::Column;
 use crate::io::atomic::write_string;
 use crate::metrics::registry::MAX_HORIZ;
 use crate::metrics::{Distribution, improvement_pct, win_rate};
-use crate::realdata::filter::{OutageError, PassResult};
+use crate::realdata::filter::OutageError;
 use crate::realdata::{Evaluation, Passes, Placement};
 
 fn methods(ev: &Evaluation) -> Vec<Method> {
@@ -292,13 +292,6 @@ struct Sections<'a> {
     passes: &'a Passes,
 }
 
-impl Sections<'_> {
-    /// The pass of method `m` on placement `p`.
-    fn result(&self, m: usize, p: usize) -> &PassResult {
-        self.passes.result(m, p)
-    }
-}
-
 /// Explicit windows are reported window by window, in the layout of the paper's Tables 5 and 6.
 fn explicit_section(md: &mut String, s: &Sections, pl: &Placement, p: usize) {
     let labels = s.labels;
@@ -323,7 +316,7 @@ fn explicit_section(md: &mut String, s: &Sections, pl: &Placement, p: usize) {
         for (i, w) in pl.windows.iter().enumerate() {
             let mut row = format!("| {} | {:.0}–{:.0} |", i + 1, w.0, w.1);
             for m in 0..labels.len() {
-                let o = &s.result(m, p).outages[i];
+                let o = &s.passes.result(m, p).outages[i];
                 if tab == 5 {
                     let _ = write!(row, " {} / {} |", f2(o.max_m), f2(o.mean_m));
                 } else {
@@ -340,7 +333,7 @@ fn explicit_section(md: &mut String, s: &Sections, pl: &Placement, p: usize) {
 fn explicit_means(md: &mut String, s: &Sections, p: usize, tab: i32) {
     let (labels, base) = (s.labels, s.base);
     let mean = |m: usize, f: Metric| {
-        let r = s.result(m, p);
+        let r = s.passes.result(m, p);
         r.outages.iter().map(f).sum::<f64>() / r.outages.len() as f64
     };
     let mut row = String::from("| **mean** | |");
@@ -408,7 +401,10 @@ fn random_section(md: &mut String, s: &Sections, len: f64, ps: &[usize]) {
 /// Heading, reading guide and table head of a random section, so its statistics read right.
 fn random_intro(md: &mut String, s: &Sections, len: f64, ps: &[usize]) {
     let (labels, base) = (s.labels, s.base);
-    let n_out: usize = ps.iter().map(|&p| s.result(0, p).outages.len()).sum();
+    let n_out: usize = ps
+        .iter()
+        .map(|&p| s.passes.result(0, p).outages.len())
+        .sum();
     let _ = writeln!(
         md,
         "## Random placements of {len} s outages ({} runs, {n_out} outages)\n",

@@ -71,7 +71,7 @@ impl ResultTable {
 
     /// Whether the table holds kept runs' per-epoch series.
     pub fn is_series(self) -> bool {
-        Self::SERIES.contains(&self)
+        self.series_slot().is_some()
     }
 
     /// The position of a series table in [`ResultTable::SERIES`].
@@ -507,15 +507,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_table_has_its_own_name_and_the_series_tables_a_slot() {
+    fn every_table_has_its_own_name_and_is_per_run_or_series() {
         let names: Vec<&str> = ResultTable::ALL.iter().map(|t| t.name()).collect();
         let mut unique = names.clone();
         unique.sort();
         unique.dedup();
         assert_eq!(unique.len(), names.len());
         for t in ResultTable::ALL {
-            assert_eq!(t.is_series(), t.series_slot().is_some(), "{t:?}");
+            let per_run = ResultTable::PER_RUN.contains(&t);
+            assert!(
+                per_run != t.is_series(),
+                "{t:?} is in exactly one of the two groups"
+            );
         }
+        assert_eq!(
+            ResultTable::PER_RUN.len() + ResultTable::SERIES.len(),
+            names.len()
+        );
     }
 
     #[test]

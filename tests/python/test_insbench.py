@@ -30,7 +30,7 @@ METHODS = [
 ]
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def cli():
     exe = Path(os.environ.get("INSBENCH_BIN", ROOT / "target" / "debug" / "insbench"))
     if not exe.is_file():
