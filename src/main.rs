@@ -306,6 +306,13 @@ fn run(scenario: &Path, opts: &RunOptions, no_report: bool) -> Result<()> {
             println!("{}", insbench::report::summary::write(&rep.out)?);
             if !no_report {
                 report(&rep.out)?;
+            } else if rep.report_removed {
+                eprintln!(
+                    "{}/report removed: it described the earlier results; \
+                     `insbench report {}` writes one for these",
+                    rep.out.display(),
+                    rep.out.display()
+                );
             }
         }
         None => eprintln!(

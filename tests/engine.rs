@@ -669,3 +669,69 @@ fn held_made_and_per_epoch_reference_terms_give_the_same_bits() {
         }
     }
 }
+
+#[test]
+fn a_merged_folder_is_extended_by_its_experiment_and_refuses_another() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 7, 2, common::BASIC_METHODS);
+    let parts: Vec<_> = (0..3)
+        .map(|k| {
+            let p = dir.path().join(format!("part{k}"));
+            run(&s, &opts(&p, 1, Shard { index: k, count: 3 })).unwrap();
+            p
+        })
+        .collect();
+    let merged = dir.path().join("merged");
+    merge(&parts, &merged).unwrap();
+    // The same experiment: nothing to compute.
+    let same = run(&s, &opts(&merged, 2, Shard::ALL)).unwrap();
+    assert_eq!((same.computed, same.resumed), (0, 7));
+    // More runs: only the new ones are computed, and the files are a fresh run's.
+    let mut o = opts(&merged, 2, Shard::ALL);
+    o.runs = Some(9);
+    let ext = run(&s, &o).unwrap();
+    assert_eq!((ext.computed, ext.resumed), (2, 7));
+    let fresh = fresh_run(&s, dir.path(), 9);
+    for name in ["runs", "outages", "errors", "outage_errors", "signals", "summary"] {
+        let bytes = |d: &Path| std::fs::read(d.join(format!("{name}.parquet"))).unwrap();
+        assert!(bytes(&merged) == bytes(&fresh), "{name}.parquet bytes differ");
+    }
+    // Another experiment is refused, and so is a merge into one of its own parts.
+    o.seed = Some(99);
+    let err = run(&s, &o).unwrap_err();
+    assert!(err.to_string().contains("different experiment"), "{err}");
+    let err = merge(&parts, &parts[1]).unwrap_err();
+    assert!(err.to_string().contains("one of the folders merged"), "{err}");
+}
+
+#[test]
+fn results_without_a_manifest_are_refused_not_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 2, 2, common::BASIC_METHODS);
+    let out = dir.path().join("o");
+    run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    std::fs::remove_file(out.join("manifest.toml")).unwrap();
+    let before = std::fs::read(out.join("runs.parquet")).unwrap();
+    let err = run(&s, &opts(&out, 1, Shard::ALL)).unwrap_err();
+    assert!(err.to_string().contains("without a manifest"), "{err}");
+    assert_eq!(std::fs::read(out.join("runs.parquet")).unwrap(), before);
+    let mut o = opts(&out, 1, Shard::ALL);
+    o.fresh = true;
+    run(&s, &o).unwrap();
+}
+
+#[test]
+fn new_runs_remove_the_report_of_the_earlier_ones() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 2, 2, common::BASIC_METHODS);
+    let out = dir.path().join("o");
+    run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    std::fs::create_dir_all(out.join("report")).unwrap();
+    std::fs::write(out.join("report/report.md"), "2 runs").unwrap();
+    let again = run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    assert!(!again.report_removed && out.join("report/report.md").exists());
+    let mut o = opts(&out, 1, Shard::ALL);
+    o.runs = Some(3);
+    let ext = run(&s, &o).unwrap();
+    assert!(ext.report_removed && !out.join("report").exists());
+}

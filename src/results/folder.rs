@@ -291,7 +291,7 @@ pub(crate) fn discard(out: &Path) -> Result<()> {
         chunk_dir(out),
         out.join("manifest.toml"),
         out.join(SCENARIO_COPY),
-        out.join("report"),
+        out.join(REPORT_DIR),
     ];
     for name in ResultTable::ALL
         .map(ResultTable::name)
@@ -315,32 +315,73 @@ pub(crate) fn discard(out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The report folder of a results folder (written by the report layer, removed here when
+/// it no longer describes the data).
+pub const REPORT_DIR: &str = "report";
+
 /// Check `out` holds nothing or this experiment (or a smaller run count of it, which is
 /// extended), then write the manifest.
 pub(crate) fn open_folder(out: &Path, manifest: &Manifest) -> Result<()> {
-    let mpath = out.join("manifest.toml");
-    if mpath.exists() {
-        let old = read_manifest(out)?;
-        if old != *manifest {
-            if !old.extends_to(manifest) {
-                return Err(Error::Input(format!(
-                    "{} holds results of a different experiment ({} seed {} runs {} shard {}/{}, \
-                     scenario fingerprint {}); use another --out, or --fresh to discard them",
-                    out.display(),
-                    old.scenario,
-                    old.seed,
-                    old.runs,
-                    old.shard,
-                    old.shards,
-                    old.fingerprint
-                )));
-            }
-            forget_changed_chunks(out, &old, manifest)?;
+    if let Some(old) = existing_manifest(out)?
+        && old != *manifest
+    {
+        if !old.extends_to(manifest) {
+            return Err(different_experiment(out, &old));
         }
+        forget_changed_chunks(out, &old, manifest)?;
     }
     std::fs::create_dir_all(chunk_dir(out)).map_err(|e| Error::io(chunk_dir(out), e))?;
     let body = toml::to_string(manifest).expect("manifest serialises");
-    write_string(&mpath, &body)
+    write_string(&out.join("manifest.toml"), &body)
+}
+
+/// The manifest of the results in `out`, none for an empty or new folder; a folder that
+/// holds results without a manifest is refused rather than overwritten.
+pub(crate) fn existing_manifest(out: &Path) -> Result<Option<Manifest>> {
+    if out.join("manifest.toml").exists() {
+        return read_manifest(out).map(Some);
+    }
+    let runs = out.join(format!("{}.parquet", ResultTable::Runs.name()));
+    if runs.exists() {
+        return Err(Error::Input(format!(
+            "{} holds results without a manifest.toml (an older insbench merge writes none), \
+             so they cannot be checked against this experiment; use another --out, or \
+             --fresh to discard them",
+            out.display()
+        )));
+    }
+    Ok(None)
+}
+
+/// The refusal to write one experiment's results over another's.
+pub(crate) fn different_experiment(out: &Path, old: &Manifest) -> Error {
+    Error::Input(format!(
+        "{} holds results of a different experiment ({} seed {} runs {} shard {}/{}, \
+         scenario fingerprint {}); use another --out, or --fresh to discard them",
+        out.display(),
+        old.scenario,
+        old.seed,
+        old.runs,
+        old.shard,
+        old.shards,
+        old.fingerprint
+    ))
+}
+
+/// Whether every chunk of `manifest` is finished in `out` (nothing left to compute).
+pub(crate) fn all_chunks_done(out: &Path, manifest: &Manifest) -> bool {
+    (0..manifest.chunks().len()).all(|j| chunk_marker(out, j).exists())
+}
+
+/// Remove the report of `out`, which describes results that are about to change;
+/// whether there was one.
+pub(crate) fn remove_report(out: &Path) -> Result<bool> {
+    let dir = out.join(REPORT_DIR);
+    match std::fs::remove_dir_all(&dir) {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(Error::io(&dir, e)),
+    }
 }
 
 /// Extending the run count can change which runs the last (partial) chunk holds:

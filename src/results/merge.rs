@@ -9,12 +9,13 @@ use arrow_array::{Array, Int64Array, RecordBatch};
 use arrow_schema::Schema;
 
 use super::folder::{
-    Manifest, SCENARIO_COPY, chunk_file, chunk_marker, method_series_files, read_manifest,
+    Manifest, SCENARIO_COPY, chunk_dir, chunk_file, chunk_marker, different_experiment,
+    existing_manifest, method_series_files, open_folder, read_manifest, remove_report,
 };
 use super::schema::ResultTable;
 use super::summary;
 use crate::error::{Error, Result};
-use crate::io::atomic::write_string;
+use crate::io::atomic::{temp_path, write_string};
 use crate::io::table::ROW_GROUP_ROWS;
 use crate::io::{Table, TableWriter};
 
@@ -284,16 +285,34 @@ impl<'a> Shards<'a> {
             .collect()
     }
 
-    /// Stream table `which` of every run, in run order, into `out/<name>.parquet`;
-    /// returns all rows when `keep` (the small tables the summary needs).
-    fn merge_table(&self, which: ResultTable, out: &Path, keep: bool) -> Result<Table> {
+    /// Stream table `which` of every run, in run order, into `out/<name>.parquet` (and a
+    /// per-run table into the chunks of `relayout`); returns all rows when `keep` (the
+    /// small tables the summary needs).
+    fn merge_table(
+        &self,
+        which: ResultTable,
+        out: &Path,
+        keep: bool,
+        relayout: Option<&Relayout>,
+    ) -> Result<Table> {
         let first = self.first();
         let mut streams = self.streams(which);
         let mut all = Table::new();
         let path = out.join(format!("{}.parquet", which.name()));
         let mut w = FinalWriter::new(path, first.metadata(), keep.then_some(&mut all));
+        let mut sink = relayout
+            .filter(|_| !which.is_series())
+            .map(|r| ChunkSink::new(r, which));
         for r in 0..first.runs {
-            streams[r % first.shards].each_part(r as u64, |part| w.push(part))?;
+            streams[r % first.shards].each_part(r as u64, |part| {
+                if let Some(s) = sink.as_mut() {
+                    s.push(r, &part)?;
+                }
+                w.push(part)
+            })?;
+        }
+        if let Some(s) = sink {
+            s.finish()?;
         }
         w.finish()?;
         Ok(all)
@@ -304,25 +323,177 @@ impl<'a> Shards<'a> {
 /// final tables and `summary.parquet` in `out`, and return the summary table.
 ///
 /// Rows are streamed run by run, so memory does not grow with the number of runs.
+/// Merged into a folder of its own, the shards' chunks are written there too, in the
+/// unsharded layout, with its manifest: the merged folder is then a results folder like
+/// one `insbench run` wrote, extended by a run of the same experiment with more runs and
+/// refused to any other.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table> {
     let shards = Shards::open(dirs)?;
+    let relayout = Relayout::open(dirs, out, shards.first())?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     copy_reference(dirs, out, shards.first())?;
     let (mut runs, mut outages) = (Table::new(), Table::new());
     for which in ResultTable::ALL {
         let keep = matches!(which, ResultTable::Runs | ResultTable::Outages);
-        let all = shards.merge_table(which, out, keep)?;
+        let all = shards.merge_table(which, out, keep, relayout.as_ref())?;
         match which {
             ResultTable::Runs => runs = all,
             ResultTable::Outages => outages = all,
             _ => {}
         }
     }
+    if let Some(r) = &relayout {
+        r.finish(&shards)?;
+    }
     let first = shards.first();
     let mut table = summary::summarise(&first.scenario, &runs, &outages)?;
     table.metadata = first.metadata();
     table.write_parquet(&out.join("summary.parquet"))?;
     Ok(table)
+}
+
+/// The folder a merge writes when it is not the one folder it reads (the end of an
+/// unsharded run): it receives the chunks in the unsharded layout and its manifest.
+struct Relayout {
+    out: PathBuf,
+    manifest: Manifest,
+}
+
+impl Relayout {
+    /// Check `out` may receive the merge (new, or holding this experiment or fewer runs
+    /// of it), clear its chunks and report, and write its manifest.
+    fn open(dirs: &[PathBuf], out: &Path, first: &Manifest) -> Result<Option<Relayout>> {
+        if let [only] = dirs
+            && same_folder(only, out)
+        {
+            return Ok(None);
+        }
+        if let Some(d) = dirs.iter().find(|d| same_folder(d, out)) {
+            return Err(Error::Input(format!(
+                "--out {} is one of the folders merged ({}): merge into a folder of its own",
+                out.display(),
+                d.display()
+            )));
+        }
+        let manifest = Manifest {
+            shard: 0,
+            shards: 1,
+            ..first.clone()
+        };
+        if let Some(old) = existing_manifest(out)?
+            && old != manifest
+            && !old.extends_to(&manifest)
+        {
+            return Err(different_experiment(out, &old));
+        }
+        for p in [chunk_dir(out), out.join("manifest.toml")] {
+            let r = if p.is_dir() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+            match r {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(Error::io(&p, e));
+                }
+                _ => {}
+            }
+        }
+        remove_report(out)?;
+        open_folder(out, &manifest)?;
+        Ok(Some(Relayout {
+            out: out.to_path_buf(),
+            manifest,
+        }))
+    }
+
+    /// Bring the series files of every shard into the merged chunks and mark every
+    /// chunk done (last, as a run does).
+    fn finish(&self, shards: &Shards) -> Result<()> {
+        for which in ResultTable::SERIES {
+            for dir in shards.dirs {
+                for ((_, run), files) in method_series_files(dir, which.name()) {
+                    if run as usize >= self.manifest.runs {
+                        continue;
+                    }
+                    let j = run as usize / self.manifest.chunk_runs;
+                    for f in files {
+                        let name = f.file_name().unwrap_or_default().to_string_lossy();
+                        // c{shard's chunk}.r{run}.m{method}…: only the chunk index changes.
+                        let rest = name.find('.').map_or("", |i| &name[i..]);
+                        link_or_copy(&f, &chunk_dir(&self.out).join(format!("c{j:05}{rest}")))?;
+                    }
+                }
+            }
+        }
+        for j in 0..self.manifest.chunks().len() {
+            write_string(&chunk_marker(&self.out, j), "")?;
+        }
+        Ok(())
+    }
+}
+
+/// The per-run chunk files of one table in the unsharded layout, written as a merge
+/// streams the runs (which come in run order, so one chunk file is open at a time).
+struct ChunkSink<'r> {
+    relayout: &'r Relayout,
+    table: &'static str,
+    open: Option<(usize, TableWriter)>,
+}
+
+impl<'r> ChunkSink<'r> {
+    fn new(relayout: &'r Relayout, which: ResultTable) -> Self {
+        ChunkSink {
+            relayout,
+            table: which.name(),
+            open: None,
+        }
+    }
+
+    /// Append a part of run `run` to its chunk's file.
+    fn push(&mut self, run: usize, part: &RecordBatch) -> Result<()> {
+        let j = run / self.relayout.manifest.chunk_runs;
+        if self.open.as_ref().is_some_and(|(c, _)| *c != j) {
+            let (_, w) = self.open.take().expect("checked");
+            w.finish()?;
+        }
+        let w = match self.open.as_mut() {
+            Some((_, w)) => w,
+            None => {
+                let schema = Arc::new(Schema::new(part.schema().fields().clone()));
+                let path = chunk_file(&self.relayout.out, j, self.table);
+                let meta = self.relayout.manifest.metadata();
+                &mut self
+                    .open
+                    .insert((j, TableWriter::create_intermediate(&path, schema, &meta)?))
+                    .1
+            }
+        };
+        w.write_batch(part)
+    }
+
+    fn finish(self) -> Result<()> {
+        self.open.map_or(Ok(()), |(_, w)| w.finish())
+    }
+}
+
+/// Whether two paths name one folder (as given when either does not exist yet).
+fn same_folder(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+/// A hard link of `from` at `to` (chunk files are never changed in place, so sharing
+/// is safe), or a copy moved into place where links are not possible.
+fn link_or_copy(from: &Path, to: &Path) -> Result<()> {
+    if std::fs::hard_link(from, to).is_ok() {
+        return Ok(());
+    }
+    let tmp = temp_path(to);
+    std::fs::copy(from, &tmp).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::rename(&tmp, to).map_err(|e| Error::io(to, e))
 }
 
 /// The first shard's reference and scenario copy into `out` (when it is another folder).

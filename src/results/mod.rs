@@ -72,6 +72,9 @@ pub struct RunReport {
     /// The summary table (as in `summary.parquet`), when the results are complete (an
     /// unsharded run); a shard is summarised once merged.
     pub summary: Option<Table>,
+    /// Whether a report of the folder's earlier results was removed (it no longer
+    /// described them): `--no-report` then leaves the folder without one.
+    pub report_removed: bool,
 }
 
 /// A scenario file as read and parsed, with the options' run count and seed applied.
@@ -127,6 +130,7 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
     }
     folder::open_folder(&out, &manifest)?;
     folder::write_scenario_copy(&out, &text, scenario_path)?;
+    let report_removed = !folder::all_chunks_done(&out, &manifest) && folder::remove_report(&out)?;
     let pool = chunks::worker_pool(opts.jobs)?;
     let job = chunks::Job {
         prepared: &prepared,
@@ -160,5 +164,6 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
         computed,
         resumed: total - computed,
         summary,
+        report_removed,
     })
 }
