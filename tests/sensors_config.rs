@@ -224,3 +224,36 @@ proptest! {
         prop_assert_eq!(bad_field(&text), "imu.acc.gm_sigma_mg");
     }
 }
+
+#[test]
+fn the_error_switch_keeps_one_triad_and_its_noise_bit_for_bit() {
+    use insbench::sensors::corrupt;
+    let all = parse("profile = \"tg6000\"").resolve("t").unwrap();
+    let n = 500;
+    let reference = insbench::imu::ImuSeries::zeros(75.0, 0.0, n);
+    let noisy_all = corrupt(&all, &reference, 7, 3);
+    for (switch, gyro, acc) in [
+        ("gyro", true, false),
+        ("accel", false, true),
+        ("none", false, false),
+        ("all", true, true),
+    ] {
+        let m = parse(&format!("profile = \"tg6000\"\nerrors = \"{switch}\""))
+            .resolve("t")
+            .unwrap();
+        let noisy = corrupt(&m, &reference, 7, 3);
+        for axis in Axis::ALL {
+            let kept = if axis.is_gyro() { gyro } else { acc };
+            let (got, was) = (noisy.axis(axis), noisy_all.axis(axis));
+            if kept {
+                assert_eq!(got, was, "{switch}: {axis:?} changed");
+            } else {
+                assert!(got.iter().all(|&x| x == 0.0), "{switch}: {axis:?} not error-free");
+            }
+        }
+    }
+    let e = toml::from_str::<ImuErrorConfig>("errors = \"gyros\"")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("accel") && e.contains("none"), "{e}");
+}

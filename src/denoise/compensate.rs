@@ -29,7 +29,8 @@ pub enum Compensate {
     None,
     /// The INS's own solution: causal, segment by segment.
     Nav,
-    /// The true trajectory: an oracle upper bound, never available in practice.
+    /// The true trajectory (truth-compensated): never available in practice, and no
+    /// upper bound either (the INS's own state beats it, docs/compensation.md).
     Reference,
 }
 
@@ -46,17 +47,18 @@ impl Compensate {
         }
     }
 
-    /// What tables and figures append to a method label, so an oracle is never mistaken for a method.
+    /// What tables and figures append to a method label, so a truth-compensated variant is
+    /// never mistaken for a method a user could run.
     pub fn tag(self) -> &'static str {
         match self {
-            Compensate::Reference => " (oracle: reference-compensated)",
+            Compensate::Reference => " (truth-compensated)",
             _ => "",
         }
     }
 }
 
 /// The navigation frame a compensated de-noiser works in: the Earth model,
-/// the known initial state and, for the oracle, the true trajectory.
+/// the known initial state and, when truth-compensated, the true trajectory.
 #[derive(Debug, Clone, Copy)]
 pub struct NavFrame<'a> {
     /// Earth model (rotation on or off).
@@ -284,12 +286,12 @@ mod tests {
     }
 
     #[test]
-    fn names_and_oracle_tag() {
+    fn names_and_truth_tag() {
         assert_eq!(
             Compensate::ALL.map(|c| c.name()),
             ["none", "nav", "reference"]
         );
-        assert!(Compensate::Reference.tag().contains("oracle"));
+        assert!(Compensate::Reference.tag().contains("truth-compensated"));
         assert!(Compensate::Nav.tag().is_empty());
     }
 }

@@ -115,7 +115,7 @@ pub struct MethodConfig {
     pub label: String,
     /// Method kind: `raw`, `fos`, `wavelet`, `butterworth`, `moving_average`.
     pub kind: String,
-    /// Navigation compensation: `none` (default), `nav` (the INS's own state) or `reference` (oracle).
+    /// Navigation compensation: `none` (default), `nav` (the INS's own state) or `reference` (truth-compensated).
     #[serde(default)]
     pub compensate: Compensate,
     /// How the signal is cut into segments.

@@ -1,13 +1,16 @@
 //! Seeded random land-vehicle trajectories (docs/trajectories.md).
 //!
-//! The run is cut into segments (15 s by default, the paper's de-noising
-//! segment). In every segment the forward-acceleration and the yaw-rate
-//! channel each get one Hann-windowed manoeuvre. With probability `dc_share`
-//! it is a DC manoeuvre (the bare window: a net speed or heading change);
-//! otherwise it is an oscillation of a whole number (≥ 2) of carrier cycles
-//! inside the window, whose integral is exactly zero, so speed and heading
-//! come back (the paper's "zero-mean portions"). The draws come from a ChaCha
-//! stream of their own per (seed, run), so a trajectory depends on nothing else.
+//! Each of the forward-acceleration and yaw-rate channels gets a sequence of
+//! Hann-windowed manoeuvres. On the `"segment"` grid the run is cut into
+//! segments (15 s by default, the paper's de-noising segment) and each channel
+//! gets one manoeuvre per segment; on the `"free"` grid (the default) each
+//! channel's manoeuvres have lengths and gaps drawn from ranges, so they start
+//! and end independently of any de-noising segment. With probability
+//! `dc_share` a manoeuvre is DC (the bare window: a net speed or heading
+//! change); otherwise it is an oscillation of a whole number (≥ 2) of carrier
+//! cycles inside its own window, whose integral is exactly zero, so speed and
+//! heading come back. The draws come from a ChaCha stream of their own per
+//! (seed, run), so a trajectory depends on nothing else.
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -25,15 +28,43 @@ fn default_margin() -> f64 {
 fn default_lateral() -> f64 {
     4.0
 }
+fn default_manoeuvre() -> [f64; 2] {
+    [8.0, 22.0]
+}
+fn default_gap() -> [f64; 2] {
+    [0.0, 4.0]
+}
+
+/// Where the manoeuvres of a random trajectory lie in time.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Grid {
+    /// One manoeuvre per channel in every `segment_s` segment, `margin_s` from its edges:
+    /// aligned with a de-noiser that uses the same segments (the favourable case).
+    Segment,
+    /// Lengths drawn from `manoeuvre_s` and gaps from `gap_s`, per channel: no
+    /// manoeuvre boundary follows any segment grid.
+    #[default]
+    Free,
+}
 
 /// The `[motion.random]` table: ranges the manoeuvres are drawn from.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RandomMotion {
-    /// Segment length, s: one manoeuvre per channel per segment.
+    /// Where the manoeuvres lie: on the segment grid or free (default).
+    #[serde(default)]
+    pub grid: Grid,
+    /// Free grid: range of manoeuvre lengths `[lo, hi]`, s.
+    #[serde(default = "default_manoeuvre")]
+    pub manoeuvre_s: [f64; 2],
+    /// Free grid: range of the pause before each manoeuvre `[lo, hi]`, s.
+    #[serde(default = "default_gap")]
+    pub gap_s: [f64; 2],
+    /// Segment grid: segment length, s (one manoeuvre per channel per segment).
     #[serde(default = "default_segment")]
     pub segment_s: f64,
-    /// Gap between a manoeuvre's window and its segment's edges, s.
+    /// Segment grid: gap between a manoeuvre's window and its segment's edges, s.
     #[serde(default = "default_margin")]
     pub margin_s: f64,
     /// Share of manoeuvres that are DC (net speed or heading change), in [0, 1].
@@ -88,6 +119,8 @@ impl RandomMotion {
             ("yaw_rate_amplitude_deg_s", self.yaw_rate_amplitude_deg_s),
             ("carrier_hz", self.carrier_hz),
             ("speed_mps", self.speed_mps),
+            ("manoeuvre_s", self.manoeuvre_s),
+            ("gap_s", self.gap_s),
         ];
         for (f, [lo, hi]) in ranges {
             if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
@@ -105,6 +138,20 @@ impl RandomMotion {
         }
         if !(self.margin_s.is_finite() && self.margin_s >= 0.0) {
             return bad("margin_s", format!("must be ≥ 0, got {}", self.margin_s));
+        }
+        if self.grid == Grid::Free {
+            let [mlo, _] = self.manoeuvre_s;
+            if mlo <= 0.0 || mlo + self.gap_s[0] > duration_s {
+                return bad(
+                    "manoeuvre_s",
+                    format!(
+                        "the shortest manoeuvre must be positive and fit the run with the shortest \
+                         gap: {mlo} s + gap_s {} s ≤ duration_s = {duration_s} s",
+                        self.gap_s[0]
+                    ),
+                );
+            }
+            return Ok(());
         }
         let window = self.segment_s - 2.0 * self.margin_s;
         if !(self.segment_s.is_finite() && window > 0.0 && self.segment_s <= duration_s) {
@@ -124,7 +171,10 @@ impl RandomMotion {
     /// inside its range, a positive lateral limit.
     fn check_fit(&self, fs: f64, speed0: f64) -> std::result::Result<(), (&'static str, String)> {
         let bad = |f: &'static str, msg: String| Err((f, msg));
-        let window = self.segment_s - 2.0 * self.margin_s;
+        let (window, what) = match self.grid {
+            Grid::Segment => (self.segment_s - 2.0 * self.margin_s, "segment_s − 2·margin_s"),
+            Grid::Free => (self.manoeuvre_s[0], "the shortest manoeuvre_s"),
+        };
         let [flo, fhi] = self.carrier_hz;
         if flo <= 0.0 || fhi > 0.5 * fs {
             return bad(
@@ -139,7 +189,7 @@ impl RandomMotion {
             return bad(
                 "carrier_hz",
                 format!(
-                    "two whole cycles of {fhi} Hz do not fit a {window} s window (segment_s − 2·margin_s)"
+                    "two whole cycles of {fhi} Hz do not fit a {window} s window ({what})"
                 ),
             );
         }
@@ -167,17 +217,61 @@ impl RandomMotion {
     /// Draw the manoeuvres of run `run` for a `duration_s` run starting at `speed0` m/s.
     pub fn generate(&self, seed: u64, run: u64, duration_s: f64, speed0: f64) -> MotionConfig {
         let mut r = rng(seed, if self.per_run { run } else { 0 });
+        match self.grid {
+            Grid::Segment => self.on_segments(&mut r, duration_s, speed0),
+            Grid::Free => self.free(&mut r, duration_s, speed0),
+        }
+    }
+
+    /// One manoeuvre per channel in every whole segment.
+    fn on_segments(&self, r: &mut ChaCha8Rng, duration_s: f64, speed0: f64) -> MotionConfig {
         let mut out = MotionConfig::default();
         let mut speed = speed0;
         let n_seg = (duration_s / self.segment_s).floor() as usize;
         for i in 0..n_seg {
             let t0 = i as f64 * self.segment_s + self.margin_s;
             let len = self.segment_s - 2.0 * self.margin_s;
-            let (acc, peak) = self.accel(&mut r, t0, len, &mut speed);
+            let (acc, peak) = self.accel(r, t0, len, &mut speed);
             out.forward_accel.push(acc);
-            out.yaw_rate.push(self.yaw(&mut r, t0, len, peak));
+            out.yaw_rate.push(self.yaw(r, t0, len, peak));
         }
         out
+    }
+
+    /// Each channel's own sequence of drawn gaps and lengths: the forward channel first
+    /// (its speeds bound the yaw rates), then the yaw channel.
+    fn free(&self, r: &mut ChaCha8Rng, duration_s: f64, speed0: f64) -> MotionConfig {
+        let mut out = MotionConfig::default();
+        let mut speed = speed0;
+        // (start, end, highest speed in the window, speed after it)
+        let mut spans: Vec<(f64, f64, f64, f64)> = Vec::new();
+        for (t0, len) in self.free_windows(r, duration_s) {
+            let (acc, peak) = self.accel(r, t0, len, &mut speed);
+            out.forward_accel.push(acc);
+            spans.push((t0, t0 + len, peak, speed));
+        }
+        for (t0, len) in self.free_windows(r, duration_s) {
+            let peak = peak_speed(&spans, speed0, (t0, t0 + len));
+            out.yaw_rate.push(self.yaw(r, t0, len, peak));
+        }
+        out
+    }
+
+    /// Windows `(start, length)` of one channel on the free grid: a gap, a manoeuvre, and
+    /// so on while one fits; the last is shortened to the run's end when at least the
+    /// shortest length remains.
+    fn free_windows(&self, r: &mut ChaCha8Rng, duration_s: f64) -> Vec<(f64, f64)> {
+        let mut w = Vec::new();
+        let mut t = 0.0;
+        loop {
+            let start = t + uniform(r, self.gap_s);
+            let len = uniform(r, self.manoeuvre_s).min(duration_s - start);
+            if len < self.manoeuvre_s[0] {
+                return w;
+            }
+            w.push((start, len));
+            t = start + len;
+        }
     }
 
     /// Whole cycles of a carrier drawn from the range, at least two, in a window of `len` s.
@@ -250,6 +344,26 @@ impl RandomMotion {
     }
 }
 
+/// The highest speed over `(a, b)` of a forward channel given as `(start, end, peak
+/// speed, speed after)` spans, starting at `speed0` (constant between the spans).
+fn peak_speed(spans: &[(f64, f64, f64, f64)], speed0: f64, (a, b): (f64, f64)) -> f64 {
+    let overlaps = |x0: f64, x1: f64| x0 < b && a < x1;
+    let (mut best, mut v, mut prev_end) = (0.0_f64, speed0, 0.0);
+    for &(s, e, peak, after) in spans {
+        if overlaps(prev_end, s) {
+            best = best.max(v);
+        }
+        if overlaps(s, e) {
+            best = best.max(peak);
+        }
+        (v, prev_end) = (after, e);
+    }
+    if overlaps(prev_end, f64::INFINITY) {
+        best = best.max(v);
+    }
+    best
+}
+
 fn manoeuvre_table(m: &Manoeuvre) -> toml::Value {
     let mut t = toml::Table::new();
     t.insert("start_s".into(), m.start_s.into());
@@ -312,6 +426,9 @@ mod tests {
 
     fn cfg(dc_share: f64) -> RandomMotion {
         RandomMotion {
+            grid: Grid::Segment,
+            manoeuvre_s: default_manoeuvre(),
+            gap_s: default_gap(),
             segment_s: 15.0,
             margin_s: 0.5,
             dc_share,
@@ -408,5 +525,84 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("whole cycles"), "{e}");
+    }
+
+    fn free(dc_share: f64) -> RandomMotion {
+        RandomMotion {
+            grid: Grid::Free,
+            ..cfg(dc_share)
+        }
+    }
+
+    #[test]
+    fn free_windows_lie_in_the_run_with_drawn_lengths_and_whole_cycles() {
+        let c = free(0.0);
+        let mut starts = Vec::new();
+        for run in 0..20 {
+            let m = c.generate(5, run, 120.0, 12.0);
+            for ch in [Channel::ForwardAccel, Channel::YawRate] {
+                let s = ChannelSignal::new(&m, ch);
+                let w = m.channel(ch);
+                assert!(w.len() >= 4, "run {run}: {} manoeuvres", w.len());
+                for (k, x) in w.iter().enumerate() {
+                    let end = x.start_s + x.duration_s;
+                    assert!(x.start_s >= 0.0 && end <= 120.0 + 1e-9, "{x:?}");
+                    assert!((8.0..=22.0).contains(&x.duration_s), "{x:?}");
+                    if k > 0 {
+                        let prev = &w[k - 1];
+                        assert!(x.start_s >= prev.start_s + prev.duration_s - 1e-9);
+                    }
+                    let peak = x.amplitude_mps2.or(x.amplitude_deg_s).unwrap().abs();
+                    let integral = s.integral(x.start_s, end);
+                    assert!(integral.abs() < 1e-9 * (1.0 + peak), "∫ = {integral}");
+                    starts.push(x.start_s);
+                }
+            }
+        }
+        // Not on the 15 s grid: starts fall anywhere in the segment.
+        let phases: Vec<f64> = starts.iter().map(|t| t.rem_euclid(15.0)).collect();
+        let late = phases.iter().filter(|&&p| p > 7.5).count();
+        assert!(late * 4 > phases.len(), "{late} of {}", phases.len());
+    }
+
+    #[test]
+    fn free_grid_keeps_speed_and_lateral_acceleration_in_range() {
+        let c = free(0.5);
+        for run in 0..30 {
+            let m = c.generate(3, run, 120.0, 12.0);
+            let acc = ChannelSignal::new(&m, Channel::ForwardAccel);
+            let yaw = ChannelSignal::new(&m, Channel::YawRate);
+            let mut v = 12.0;
+            for k in 0..1200 {
+                let (a, b) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
+                v += acc.integral(a, b);
+                assert!((5.0 - 1e-9..=25.0 + 1e-9).contains(&v), "run {run}: {v}");
+                let lateral = (yaw.integral(a, b) / 0.1).to_radians().abs() * v;
+                assert!(lateral <= 4.0 * 1.05, "run {run} t {a}: {lateral} m/s²");
+            }
+        }
+    }
+
+    #[test]
+    fn free_ranges_that_cannot_fit_name_the_field() {
+        let mut c = free(0.2);
+        c.manoeuvre_s = [130.0, 140.0];
+        let e = c.validate("s.toml", 120.0, 75.0, 10.0).unwrap_err();
+        assert!(e.to_string().contains("motion.random.manoeuvre_s"), "{e}");
+        let mut c = free(0.2);
+        c.gap_s = [5.0, 1.0];
+        let e = c.validate("s.toml", 120.0, 75.0, 10.0).unwrap_err();
+        assert!(e.to_string().contains("motion.random.gap_s"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_grid_lists_the_choices() {
+        let e = toml::from_str::<RandomMotion>(
+            "grid = \"aligned\"\ndc_share = 0\naccel_amplitude_mps2 = [0, 1]\n\
+             yaw_rate_amplitude_deg_s = [0, 1]\ncarrier_hz = [0.1, 0.5]\nspeed_mps = [0, 20]",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("segment") && e.contains("free"), "{e}");
     }
 }

@@ -102,12 +102,12 @@ impl Map {
                 marks[r][c] = matches!((values[r][c], w), (Some(f), Some(w)) if f >= FOS_AT_LEAST_PCT && w <= WDN_AT_MOST_PCT);
             }
         }
-        // The reference-compensated variants are an oracle: say so on the figure.
+        // The reference-compensated variants use the truth: say so on the figure.
         let cols = cols
             .into_iter()
             .map(|c| {
                 if c.contains("compensate=reference") {
-                    format!("{c} (oracle)")
+                    format!("{c} (truth-compensated)")
                 } else {
                     c
                 }

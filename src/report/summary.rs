@@ -189,7 +189,7 @@ fn sig(x: f64) -> String {
     format!("{x:.digits$}")
 }
 
-/// The method's label as tables show it: oracle methods are tagged.
+/// The method's label as tables show it: truth-compensated variants are tagged.
 fn shown(runs: &Table, method: &str) -> String {
     let tag = match (runs.column("method"), runs.column("compensate")) {
         (Some(Column::Str(m)), Some(Column::Str(c))) => m

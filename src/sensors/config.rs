@@ -352,6 +352,57 @@ pub struct ImuErrorConfig {
     /// layers (default 1): the white-noise level the paper does not give.
     #[serde(default)]
     pub white_noise_scale: Option<f64>,
+    /// Which triads carry their errors (default all): the ablation switch that tells the
+    /// gyros' share of an effect from the accelerometers'.
+    #[serde(default)]
+    pub errors: ErrorSources,
+}
+
+/// The sensors whose errors are added; the others are left error-free. Each axis draws
+/// from streams of its own, so switching one triad off leaves the other's errors as they
+/// were, bit for bit (a paired ablation).
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ErrorSources {
+    /// Gyros and accelerometers.
+    #[default]
+    All,
+    /// Gyros only.
+    Gyro,
+    /// Accelerometers only.
+    Accel,
+    /// No sensor errors: the error-free IMU (what a de-noiser does to the truth).
+    None,
+}
+
+impl ErrorSources {
+    /// Every value, in the order error messages list them.
+    pub const ALL: [ErrorSources; 4] = [
+        ErrorSources::All,
+        ErrorSources::Gyro,
+        ErrorSources::Accel,
+        ErrorSources::None,
+    ];
+
+    /// The name used in scenario files and result tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorSources::All => "all",
+            ErrorSources::Gyro => "gyro",
+            ErrorSources::Accel => "accel",
+            ErrorSources::None => "none",
+        }
+    }
+
+    /// Whether the errors of `axis` are added.
+    pub fn keeps(self, axis: Axis) -> bool {
+        match self {
+            ErrorSources::All => true,
+            ErrorSources::Gyro => axis.is_gyro(),
+            ErrorSources::Accel => !axis.is_gyro(),
+            ErrorSources::None => false,
+        }
+    }
 }
 
 impl ImuErrorConfig {
@@ -419,6 +470,11 @@ impl ImuErrorConfig {
             check(k, Rule::NonNeg, context, "imu.white_noise_scale")?;
             for a in &mut axes {
                 a.white_density *= k;
+            }
+        }
+        for axis in Axis::ALL {
+            if !self.errors.keeps(axis) {
+                axes[axis.index()] = AxisErrors::NONE;
             }
         }
         Ok(ErrorModel {

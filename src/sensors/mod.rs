@@ -25,7 +25,7 @@ pub mod white;
 
 pub use allan::{AllanPoint, AllanSummary, SignalKind, allan_deviation, summarize};
 pub use config::{
-    AccProfile, AccSpec, GyroProfile, GyroSpec, ImuErrorConfig, Misalignment, Sourced,
+    AccProfile, AccSpec, ErrorSources, GyroProfile, GyroSpec, ImuErrorConfig, Misalignment, Sourced,
 };
 pub use corrupt::{Noise, corrupt, corrupt_many, corrupt_with_truth, quantize_increments};
 pub use gauss_markov::{GaussMarkov, GmStart};
