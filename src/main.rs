@@ -146,6 +146,10 @@ struct RunArgs {
     /// Master seed (default: the scenario's `seed`).
     #[arg(long)]
     seed: Option<u64>,
+    /// Repeat the experiment for K master seeds (the seed, then the next K − 1), each into
+    /// `OUT/seed-S/`, and pool them in OUT (default: results/<scenario name>-seeds).
+    #[arg(long, value_name = "K")]
+    seeds: Option<usize>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -239,7 +243,29 @@ fn run_command(a: RunArgs) -> Result<()> {
         fresh: a.fresh,
         ..Default::default()
     };
-    run(&a.scenario, &opts, a.no_report)
+    match a.seeds {
+        Some(k) => run_seeds(&a.scenario, &opts, k, a.no_report),
+        None => run(&a.scenario, &opts, a.no_report),
+    }
+}
+
+/// `insbench run --seeds K`: every seed's folder, the pooled summary, then the report.
+fn run_seeds(scenario: &Path, opts: &RunOptions, k: usize, no_report: bool) -> Result<()> {
+    let rep = insbench::results::seeds::run(scenario, opts, k)
+        .with_context(|| format!("running {}", scenario.display()))?;
+    eprintln!(
+        "{}: {} seeds, {} runs computed, {} already present",
+        rep.out.display(),
+        rep.seeds.len(),
+        rep.computed,
+        rep.resumed
+    );
+    println!("{}", insbench::report::summary::write(&rep.out)?);
+    if no_report {
+        Ok(())
+    } else {
+        report(&rep.out)
+    }
 }
 
 /// `insbench denoise`: one method of a config file over a user's log.

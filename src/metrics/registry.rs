@@ -23,6 +23,8 @@ pub const MAX_VERT: &str = "max_vert_err_m";
 pub const MAX_VEL: &str = "max_vel_err_mps";
 /// Maximum attitude error angle, rad.
 pub const MAX_ATT: &str = "max_att_err_rad";
+/// Largest absolute heading error over the run, rad.
+pub const MAX_HEADING: &str = "max_heading_err_rad";
 /// Maximum horizontal error averaged over the outage windows, m.
 pub const OUTAGE_AVG_MAX_HORIZ: &str = "outage_avg_max_horiz_err_m";
 /// Mean horizontal error averaged over the outage windows, m.
@@ -285,7 +287,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         Some("improvement_mean_pitch_pct"),
     ),
     nav(
-        "max_heading_err_rad",
+        MAX_HEADING,
         "max heading error",
         RAD,
         Group::Attitude,

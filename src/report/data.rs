@@ -143,10 +143,7 @@ impl Results {
         run_ids.sort_unstable();
         run_ids.dedup();
         let outages = optional(dir, "outages.parquet")?;
-        let summary_md = {
-            let none = Table::new();
-            super::summary::markdown(&scenario, &runs, outages.as_ref().unwrap_or(&none))
-        };
+        let summary_md = super::summary::Tables::load(dir)?.markdown();
         let outage_mode = match runs.column("outage_mode") {
             Some(Column::Str(s)) => s.first().and_then(|m| OutageMode::from_name(m)),
             _ => None,

@@ -13,6 +13,7 @@ mod montecarlo;
 pub mod psd;
 pub mod realdata;
 pub mod road;
+mod seeds;
 mod settings;
 mod signals;
 pub mod style;

@@ -11,33 +11,69 @@ use crate::io::{Column, Table};
 use crate::metrics::Distribution;
 use crate::metrics::registry::{
     self, FINAL_HORIZ, Group, IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HORIZ, MEAN_HORIZ,
-    OUTAGE_AVG_MEAN_HORIZ, RunMetric,
+    MAX_HEADING, OUTAGE_AVG_MEAN_HORIZ, RunMetric,
 };
 use crate::metrics::win_rate;
 use crate::results::ResultTable;
+use crate::results::seeds::SEEDS_TABLE;
 use crate::results::summary::{PAIRED_METRICS, methods, paired, values};
 
 /// Write `summary.md` of results folder `dir` and return its text.
 pub fn write(dir: &Path) -> Result<String> {
-    let file = |t: ResultTable| dir.join(format!("{}.parquet", t.name()));
-    let runs = Table::read_parquet(&file(ResultTable::Runs))?;
-    let outages_file = file(ResultTable::Outages);
-    let outages = if outages_file.exists() {
-        Table::read_parquet(&outages_file)?
-    } else {
-        Table::new()
-    };
-    let scenario = match runs.column("scenario") {
-        Some(Column::Str(s)) => s.first().cloned().unwrap_or_default(),
-        _ => String::new(),
-    };
-    let md = markdown(&scenario, &runs, &outages);
+    let md = Tables::load(dir)?.markdown();
     write_string(&dir.join("summary.md"), &md)?;
     Ok(md)
 }
 
-/// The Markdown summary of the runs and outage rows of one experiment.
-pub fn markdown(scenario: &str, runs: &Table, outages: &Table) -> String {
+/// The tables a summary is made from, as a results folder holds them.
+pub struct Tables {
+    /// Scenario name.
+    pub scenario: String,
+    /// `runs.parquet`.
+    pub runs: Table,
+    /// `outages.parquet` (empty without outage windows).
+    pub outages: Table,
+    /// The distortion floor's runs, when the folder has a floor.
+    pub floor: Option<Table>,
+    /// The per-seed summaries of a seeds folder.
+    pub seeds: Option<Table>,
+}
+
+impl Tables {
+    /// Read the tables of results folder `dir`.
+    pub fn load(dir: &Path) -> Result<Tables> {
+        let file = |name: &str| dir.join(format!("{name}.parquet"));
+        let optional = |name: &str| -> Result<Option<Table>> {
+            let p = file(name);
+            p.exists().then(|| Table::read_parquet(&p)).transpose()
+        };
+        let runs = Table::read_parquet(&file(ResultTable::Runs.name()))?;
+        let scenario = match runs.column("scenario") {
+            Some(Column::Str(s)) => s.first().cloned().unwrap_or_default(),
+            _ => String::new(),
+        };
+        Ok(Tables {
+            scenario,
+            outages: optional(ResultTable::Outages.name())?.unwrap_or_default(),
+            floor: crate::results::floor::runs(dir)?,
+            seeds: optional(SEEDS_TABLE)?,
+            runs,
+        })
+    }
+
+    /// The Markdown summary.
+    pub fn markdown(&self) -> String {
+        let mut md = markdown(&self.scenario, &self.runs, &self.outages, self.floor.as_ref());
+        if let Some(s) = &self.seeds {
+            md = super::seeds::markdown(&self.runs, s) + &md;
+        }
+        md
+    }
+}
+
+/// The Markdown summary of the runs and outage rows of one experiment, and of its
+/// distortion floor's runs when it has one.
+pub fn markdown(scenario: &str, runs: &Table, outages: &Table, floor: Option<&Table>) -> String {
     let methods = methods(runs);
     let mut md = String::new();
     if methods.is_empty() {
@@ -45,12 +81,15 @@ pub fn markdown(scenario: &str, runs: &Table, outages: &Table) -> String {
     }
     position_table(&mut md, scenario, runs, &methods);
     signal_and_attitude(&mut md, runs, &methods);
+    if let Some(f) = floor {
+        floor_table(&mut md, runs, f, &methods);
+    }
     pair_table(&mut md, runs, &methods);
     outage_table(&mut md, outages, &methods);
     md
 }
 
-fn fmt(x: f64) -> String {
+pub(super) fn fmt(x: f64) -> String {
     if !x.is_finite() {
         "–".into()
     } else if x.abs() >= 100.0 {
@@ -185,6 +224,10 @@ fn sig(x: f64) -> String {
     if x == 0.0 {
         return "0".into();
     }
+    // A floor's numerical residue (1e-12 rad) would print as a row of zeros.
+    if x.abs() < 1e-4 {
+        return format!("{x:.2e}");
+    }
     let digits = (2 - x.abs().log10().floor() as i32).max(0) as usize;
     format!("{x:.digits$}")
 }
@@ -217,6 +260,39 @@ fn metric_cell(runs: &Table, method: &str, m: &RunMetric) -> String {
             let r = if i.round() == 0.0 { 0.0 } else { i.round() };
             format!("{} ({r:+.0} %)", sig(v * m.unit.scale))
         }
+    }
+}
+
+/// The distortion-floor table: each method's medians with the sensor errors and on the
+/// error-free IMU, side by side.
+fn floor_table(md: &mut String, runs: &Table, floor: &Table, methods: &[String]) {
+    let shown_metrics: Vec<&RunMetric> = registry::RUN_METRICS
+        .iter()
+        .filter(|m| {
+            [MAX_HORIZ, MEAN_HORIZ, MAX_HEADING].contains(&m.name) || m.group == Group::Signal
+        })
+        .collect();
+    let n = values(floor, &methods[0], MAX_HORIZ, None).len();
+    let _ = writeln!(
+        md,
+        "\nDistortion floor: medians with the sensor errors / on the error-free IMU (the same \
+         scenario with every sensor error off, {n} runs): what each method does to the truth.\n"
+    );
+    let _ = write!(md, "| method |");
+    for m in &shown_metrics {
+        let _ = write!(md, " {} ({}) |", m.label, m.unit.shown);
+    }
+    let _ = writeln!(md, "\n|---|{}", "---|".repeat(shown_metrics.len()));
+    for method in methods {
+        let _ = write!(md, "| {} |", shown(runs, method));
+        for m in &shown_metrics {
+            let med = |t: &Table| {
+                Distribution::of(&values(t, method, m.name, None))
+                    .map_or("–".to_string(), |d| sig(d.median * m.unit.scale))
+            };
+            let _ = write!(md, " {} / {} |", med(runs), med(floor));
+        }
+        let _ = writeln!(md);
     }
 }
 

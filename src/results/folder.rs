@@ -292,6 +292,7 @@ pub(crate) fn discard(out: &Path) -> Result<()> {
         out.join("manifest.toml"),
         out.join(SCENARIO_COPY),
         out.join(REPORT_DIR),
+        out.join(super::floor::FLOOR_DIR),
     ];
     for name in ResultTable::ALL
         .map(ResultTable::name)

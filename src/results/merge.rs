@@ -13,7 +13,7 @@ use super::folder::{
     existing_manifest, method_series_files, open_folder, read_manifest, remove_report,
 };
 use super::schema::ResultTable;
-use super::summary;
+use super::{floor, summary};
 use crate::error::{Error, Result};
 use crate::io::atomic::{temp_path, write_string};
 use crate::io::table::ROW_GROUP_ROWS;
@@ -332,6 +332,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table> {
     let relayout = Relayout::open(dirs, out, shards.first())?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     copy_reference(dirs, out, shards.first())?;
+    let floor = match floor::ensure(out, shards.first(), None)? {
+        Some(_) => floor::runs(out)?,
+        None => None,
+    };
     let (mut runs, mut outages) = (Table::new(), Table::new());
     for which in ResultTable::ALL {
         let keep = matches!(which, ResultTable::Runs | ResultTable::Outages);
@@ -346,7 +350,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Table> {
         r.finish(&shards)?;
     }
     let first = shards.first();
-    let mut table = summary::summarise(&first.scenario, &runs, &outages)?;
+    let mut table = summary::summarise(&first.scenario, &runs, &outages, floor.as_ref())?;
     table.metadata = first.metadata();
     table.write_parquet(&out.join("summary.parquet"))?;
     Ok(table)

@@ -3,11 +3,13 @@
 //! the summary's numbers and the sweep. Uses the experiment and never the reverse.
 
 pub mod chunks;
+pub mod floor;
 pub mod folder;
 pub mod merge;
 pub mod noise;
 pub mod reference;
 pub mod schema;
+pub mod seeds;
 pub mod summary;
 pub mod sweep;
 mod writers;
@@ -78,14 +80,14 @@ pub struct RunReport {
 }
 
 /// A scenario file as read and parsed, with the options' run count and seed applied.
-struct Loaded {
+pub(crate) struct Loaded {
     text: String,
     scenario: Scenario,
     out: PathBuf,
 }
 
 /// Read and parse the scenario of `opts`' run, and check the options.
-fn load(scenario_path: &Path, opts: &RunOptions) -> Result<Loaded> {
+pub(crate) fn load(scenario_path: &Path, opts: &RunOptions) -> Result<Loaded> {
     if opts.jobs == Some(0) {
         return Err(Error::invalid("--jobs", "jobs", "must be at least 1"));
     }
@@ -154,6 +156,8 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
     // The reference trajectory and IMU are not needed by the merge.
     drop(prepared);
     let summary = if opts.shard.count == 1 {
+        // Before the merge, which finds it done, so it runs on a pool of its own.
+        floor::ensure(&out, &manifest, opts.jobs)?;
         // On the workers, which encode each final file's columns side by side.
         Some(pool.install(|| merge(std::slice::from_ref(&out), &out))?)
     } else {

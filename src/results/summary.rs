@@ -2,6 +2,7 @@
 //! improvements over the baseline, and paired win rates between methods (the rows of
 //! `summary.parquet`; the report writes them as text).
 
+use super::floor::FLOOR_PREFIX;
 use crate::error::{Error, Result};
 use crate::io::{Column, Table};
 use crate::metrics::registry::{
@@ -51,14 +52,24 @@ pub fn paired(runs: &Table, a: &str, b: &str, metric: &str) -> (Vec<f64>, Vec<f6
         .unzip()
 }
 
-/// The summary table (long form: one row per method × metric, then the paired win
-/// rates with the opponent in `versus`).
-pub fn summarise(scenario: &str, runs: &Table, outages: &Table) -> Result<Table> {
+/// The summary table (long form: one row per method × metric, then the distortion
+/// floor's rows, `floor_<metric>`, from the runs of `floor` when there is one, then the
+/// paired win rates with the opponent in `versus`).
+pub fn summarise(
+    scenario: &str,
+    runs: &Table,
+    outages: &Table,
+    floor: Option<&Table>,
+) -> Result<Table> {
     let methods = methods(runs);
     if methods.is_empty() {
         return Err(Error::Input("no runs to summarise".into()));
     }
-    let mut table = distribution_rows(scenario, runs, outages, &methods).finish();
+    let mut rows = distribution_rows(scenario, runs, outages, &methods);
+    if let Some(f) = floor {
+        floor_rows(&mut rows, scenario, f, &methods);
+    }
+    let mut table = rows.finish();
     table.append(&pair_rows(scenario, runs, &methods).finish())?;
     Ok(table)
 }
@@ -115,6 +126,18 @@ fn distribution_rows(
     }
 
     rows
+}
+
+/// The floor's distribution of every run metric but the improvements (over a baseline
+/// that is itself error-free, they measure nothing), per method.
+fn floor_rows(rows: &mut SummaryRows, scenario: &str, floor: &Table, methods: &[String]) {
+    for m in methods {
+        for metric in summary_columns().filter(|c| !c.starts_with("improvement_")) {
+            if let Some(d) = Distribution::of(&values(floor, m, metric, None)) {
+                rows.push(scenario, m, &format!("{FLOOR_PREFIX}{metric}"), &d);
+            }
+        }
+    }
 }
 
 #[derive(Default)]
