@@ -261,11 +261,7 @@ fn run_seeds(scenario: &Path, opts: &RunOptions, k: usize, no_report: bool) -> R
         rep.resumed
     );
     println!("{}", insbench::report::summary::write(&rep.out)?);
-    if no_report {
-        Ok(())
-    } else {
-        report(&rep.out)
-    }
+    if no_report { Ok(()) } else { report(&rep.out) }
 }
 
 /// `insbench denoise`: one method of a config file over a user's log.

@@ -330,3 +330,48 @@ proptest! {
         parse_all(&mutate(DENOISE, op, which, ODD_VALUES[v]), dir.path());
     }
 }
+
+#[test]
+fn seeds_0_an_unknown_grid_or_error_switch_and_a_free_grid_too_long_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 1, 1, common::BASIC_METHODS);
+    let out = dir.path().join("o");
+    let o = cli(&[
+        "run",
+        s.to_str().unwrap(),
+        "--seeds",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_bad_input(&o, "seeds");
+    assert!(!out.exists());
+    let random = root().join("scenarios/random-120s.toml");
+    let text = std::fs::read_to_string(&random).unwrap();
+    for (from, to, needles) in [
+        (
+            "\ngrid = \"free\"",
+            "\ngrid = \"aligned\"",
+            &["grid", "segment", "free"][..],
+        ),
+        (
+            "\nprofile = \"tg6000\"",
+            "\nprofile = \"tg6000\"\nerrors = \"gyros\"",
+            &["errors", "gyro", "accel", "none"][..],
+        ),
+        (
+            "\nmanoeuvre_s = [8.0, 22.0]",
+            "\nmanoeuvre_s = [130.0, 140.0]",
+            &["motion.random.manoeuvre_s"][..],
+        ),
+    ] {
+        assert!(text.contains(from), "{from}");
+        let p = dir.path().join("bad.toml");
+        std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+        let o = cli(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        for n in needles {
+            assert_bad_input(&o, n);
+        }
+        assert!(!out.exists());
+    }
+}

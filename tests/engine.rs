@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use insbench::io::Table;
+use insbench::io::{Column, Table};
 use insbench::results::{RunOptions, Shard, merge, run};
 
 fn opts(out: &Path, jobs: usize, shard: Shard) -> RunOptions {
@@ -692,16 +692,29 @@ fn a_merged_folder_is_extended_by_its_experiment_and_refuses_another() {
     let ext = run(&s, &o).unwrap();
     assert_eq!((ext.computed, ext.resumed), (2, 7));
     let fresh = fresh_run(&s, dir.path(), 9);
-    for name in ["runs", "outages", "errors", "outage_errors", "signals", "summary"] {
+    for name in [
+        "runs",
+        "outages",
+        "errors",
+        "outage_errors",
+        "signals",
+        "summary",
+    ] {
         let bytes = |d: &Path| std::fs::read(d.join(format!("{name}.parquet"))).unwrap();
-        assert!(bytes(&merged) == bytes(&fresh), "{name}.parquet bytes differ");
+        assert!(
+            bytes(&merged) == bytes(&fresh),
+            "{name}.parquet bytes differ"
+        );
     }
     // Another experiment is refused, and so is a merge into one of its own parts.
     o.seed = Some(99);
     let err = run(&s, &o).unwrap_err();
     assert!(err.to_string().contains("different experiment"), "{err}");
     let err = merge(&parts, &parts[1]).unwrap_err();
-    assert!(err.to_string().contains("one of the folders merged"), "{err}");
+    assert!(
+        err.to_string().contains("one of the folders merged"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -734,4 +747,83 @@ fn new_runs_remove_the_report_of_the_earlier_ones() {
     o.runs = Some(3);
     let ext = run(&s, &o).unwrap();
     assert!(ext.report_removed && !out.join("report").exists());
+}
+
+#[test]
+fn seeds_pool_folders_equal_to_single_seed_runs_with_their_spread() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 5, 2, common::BASIC_METHODS);
+    let out = dir.path().join("seeds");
+    let o = opts(&out, 2, Shard::ALL);
+    let rep = insbench::results::seeds::run(&s, &o, 3).unwrap();
+    assert_eq!(rep.seeds.len(), 3);
+    // Each seed's folder is the run of that seed.
+    let single = dir.path().join("single");
+    let mut one = opts(&single, 1, Shard::ALL);
+    one.seed = Some(rep.seeds[1]);
+    run(&s, &one).unwrap();
+    let seed_dir = out.join(format!("seed-{}", rep.seeds[1]));
+    let bytes = |d: &Path| std::fs::read(d.join("runs.parquet")).unwrap();
+    assert!(bytes(&seed_dir) == bytes(&single));
+    // The pool holds every run of every seed, and each pooled median lies in the
+    // range of the per-seed medians (5 runs per seed, 15 pooled: no interpolation).
+    let runs = read(&out, "runs");
+    assert_eq!(runs.n_rows(), 3 * read(&single, "runs").n_rows());
+    let t = read(&out, "summary");
+    let col = |n: &str| match t.column(n) {
+        Some(Column::F64(v)) => v.clone(),
+        _ => panic!("no {n}"),
+    };
+    let (med, lo, hi) = (
+        col("median"),
+        col("seed_median_min"),
+        col("seed_median_max"),
+    );
+    let mut checked = 0;
+    for i in 0..t.n_rows() {
+        if let (Some(m), Some(l), Some(h)) = (med[i], lo[i], hi[i]) {
+            assert!(l <= m && m <= h, "row {i}: {l} ≤ {m} ≤ {h}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 10, "{checked}");
+    let md = insbench::report::summary::write(&out).unwrap();
+    assert!(md.contains("Across 3 seeds"), "{md}");
+}
+
+#[test]
+fn the_floor_is_the_experiment_without_sensor_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = common::small_scenario(dir.path(), 3, 2, common::BASIC_METHODS);
+    let out = dir.path().join("o");
+    run(&s, &opts(&out, 1, Shard::ALL)).unwrap();
+    let floor = read(&out.join("floor"), "runs");
+    let t = read(&out, "summary");
+    let (Some(Column::Str(m)), Some(Column::Str(k)), Some(Column::F64(v))) =
+        (t.column("method"), t.column("metric"), t.column("median"))
+    else {
+        panic!("summary columns");
+    };
+    let floor_max = |method: &str| {
+        (0..m.len())
+            .find(|&i| m[i] == method && k[i] == "floor_max_horiz_err_m")
+            .and_then(|i| v[i])
+            .unwrap()
+    };
+    let noisy_max = |method: &str| {
+        (0..m.len())
+            .find(|&i| m[i] == method && k[i] == "max_horiz_err_m")
+            .and_then(|i| v[i])
+            .unwrap()
+    };
+    let methods = insbench::results::summary::methods(&floor);
+    assert!(methods.len() >= 2, "{methods:?}");
+    // Raw data without errors navigates to the truth; the errors make it drift.
+    assert!(floor_max(&methods[0]) < 1e-3, "{}", floor_max(&methods[0]));
+    assert!(noisy_max(&methods[0]) > 100.0 * floor_max(&methods[0]).max(1e-6));
+    assert!(
+        insbench::report::summary::write(&out)
+            .unwrap()
+            .contains("Distortion floor")
+    );
 }

@@ -109,17 +109,38 @@ fn physical_gate_fos_beats_wavelet_on_the_whole_cycle_trajectory() {
     );
 }
 
+/// The random arm: a trajectory drawn per run, on the free grid.
+fn random_text() -> String {
+    let text = physical(&scenario_file("random-120s.toml"));
+    assert!(text.contains("per_run = true") && text.contains("\ngrid = \"free\""));
+    text
+}
+
 #[test]
-fn physical_gate_fos_beats_wavelet_on_a_generated_random_trajectory() {
-    let text =
-        physical(&scenario_file("random-120s.toml")).replace("per_run = true", "per_run = false");
-    assert!(text.contains("per_run = false"));
-    let r = results(&text);
+fn physical_gate_fos_beats_wavelet_on_random_free_grid_trajectories() {
+    let r = results(&random_text());
     gate(&r, "random", RANDOM_MIN_IMPROVEMENT, RANDOM_MIN_WIN);
 }
 
-/// Run a variant of paper-120s and return max/mean horizontal error per method label.
+/// The master seed the gate runs with: the scenario's, or `INSBENCH_GATE_SEED` (to check
+/// that the gate holds for seeds its thresholds were not set from).
+fn gate_seed() -> Option<u64> {
+    std::env::var("INSBENCH_GATE_SEED")
+        .ok()
+        .map(|s| s.parse().expect("INSBENCH_GATE_SEED must be an integer"))
+}
+
+/// Run a variant of paper-120s for the gate's runs and seed.
 fn results(text: &str) -> impl Fn(&str, &str) -> Vec<f64> + use<> {
+    results_of(text, gate_seed(), RUNS)
+}
+
+/// Run a variant of paper-120s and return max/mean horizontal error per method label.
+fn results_of(
+    text: &str,
+    seed: Option<u64>,
+    runs: usize,
+) -> impl Fn(&str, &str) -> Vec<f64> + use<> {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("paper.toml");
     std::fs::write(&p, text).unwrap();
@@ -127,7 +148,8 @@ fn results(text: &str) -> impl Fn(&str, &str) -> Vec<f64> + use<> {
     run(
         &p,
         &RunOptions {
-            runs: Some(RUNS),
+            runs: Some(runs),
+            seed,
             out: Some(out.clone()),
             progress: false,
             ..Default::default()
@@ -175,13 +197,18 @@ fn faithful_setup_neither_method_removes_the_drift() {
     }
 }
 
-#[test]
-fn fos_beats_wavelet_when_the_constant_must_pass_the_threshold_on_a_non_rotating_earth() {
+/// paper-120s with the constant a candidate, on a non-rotating Earth.
+fn non_rotating_text() -> String {
     let text = scenario_text()
         .replace("earth_rotation = true", "earth_rotation = false")
         .replace("constant = \"first\"", "constant = \"candidate\"");
     assert!(text.contains("constant = \"candidate\"") && text.contains("earth_rotation = false"));
-    let r = results(&text);
+    text
+}
+
+#[test]
+fn fos_beats_wavelet_when_the_constant_must_pass_the_threshold_on_a_non_rotating_earth() {
+    let r = results(&non_rotating_text());
     for metric in ["max_horiz_err_m", "mean_horiz_err_m"] {
         let (fos, wdn, nsy) = (r("FOS", metric), r("WDN", metric), r("NSY", metric));
         assert!(
@@ -202,4 +229,90 @@ fn fos_beats_wavelet_when_the_constant_must_pass_the_threshold_on_a_non_rotating
             w * 100.0
         );
     }
+}
+
+/// The statistics the thresholds are set from, for one arm: over `seeds` × `runs` runs,
+/// FOS's and WDN's median improvement and FOS's win rate over WDN, pooled and per seed,
+/// and the worst of the blocks of [`RUNS`] runs (what one gate run sees).
+fn measure(name: &str, text: &str, seeds: std::ops::Range<u64>, runs: usize) {
+    for metric in ["max_horiz_err_m", "mean_horiz_err_m"] {
+        let (mut fos, mut wdn, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut per_seed, mut blocks) = (Vec::new(), Vec::new());
+        for seed in seeds.clone() {
+            let r = results_of(text, Some(seed), runs);
+            let (f, w) = (
+                improvements(&r, "FOS", metric),
+                improvements(&r, "WDN", metric),
+            );
+            let (xf, xw) = (r("FOS", metric), r("WDN", metric));
+            per_seed.push((median(&f), median(&w), win_rate(&xf, &xw)));
+            for b in 0..runs / RUNS {
+                let s = b * RUNS..(b + 1) * RUNS;
+                blocks.push((
+                    median(&f[s.clone()]),
+                    median(&w[s.clone()]),
+                    win_rate(&xf[s.clone()], &xw[s]),
+                ));
+            }
+            fos.extend(f);
+            wdn.extend(w);
+            pairs.extend(xf.into_iter().zip(xw));
+        }
+        let (pf, pw): (Vec<f64>, Vec<f64>) = pairs.into_iter().unzip();
+        let range = |v: &[(f64, f64, f64)], k: fn(&(f64, f64, f64)) -> f64| {
+            let x: Vec<f64> = v.iter().map(k).collect();
+            (
+                x.iter().copied().fold(f64::INFINITY, f64::min),
+                x.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            )
+        };
+        let (sf, sw, sx) = (
+            range(&per_seed, |x| x.0),
+            range(&per_seed, |x| x.1),
+            range(&per_seed, |x| x.2),
+        );
+        let (bf, bw, bx) = (
+            range(&blocks, |x| x.0),
+            range(&blocks, |x| x.1),
+            range(&blocks, |x| x.2),
+        );
+        println!(
+            "{name} {metric}: pooled FOS {:.1} %, WDN {:.1} %, FOS beats WDN {:.0} %; \
+             per seed FOS {:.1}–{:.1} %, WDN {:.1}–{:.1} %, wins {:.0}–{:.0} %; \
+             {} blocks of {RUNS}: FOS {:.1}–{:.1} %, WDN {:.1}–{:.1} %, wins {:.0}–{:.0} %",
+            median(&fos),
+            median(&wdn),
+            win_rate(&pf, &pw) * 100.0,
+            sf.0,
+            sf.1,
+            sw.0,
+            sw.1,
+            sx.0 * 100.0,
+            sx.1 * 100.0,
+            blocks.len(),
+            bf.0,
+            bf.1,
+            bw.0,
+            bw.1,
+            bx.0 * 100.0,
+            bx.1 * 100.0,
+        );
+    }
+}
+
+/// Where the thresholds come from: 5 seeds × 200 runs per arm (about 10 min on 2 cores).
+/// `cargo test --release --test paper_gate -- --ignored --nocapture`
+#[test]
+#[ignore]
+fn thresholds_measured_over_five_seeds() {
+    let seeds = 2012..2017;
+    measure(
+        "zero-mean",
+        &physical(&scenario_file("paper-120s-zero-mean.toml")),
+        seeds.clone(),
+        200,
+    );
+    measure("random", &random_text(), seeds.clone(), 200);
+    measure("non-rotating", &non_rotating_text(), seeds.clone(), 200);
+    measure("faithful", &scenario_text(), seeds, 200);
 }

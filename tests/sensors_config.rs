@@ -248,7 +248,10 @@ fn the_error_switch_keeps_one_triad_and_its_noise_bit_for_bit() {
             if kept {
                 assert_eq!(got, was, "{switch}: {axis:?} changed");
             } else {
-                assert!(got.iter().all(|&x| x == 0.0), "{switch}: {axis:?} not error-free");
+                assert!(
+                    got.iter().all(|&x| x == 0.0),
+                    "{switch}: {axis:?} not error-free"
+                );
             }
         }
     }

@@ -23,6 +23,10 @@ pub const MAX_VERT: &str = "max_vert_err_m";
 pub const MAX_VEL: &str = "max_vel_err_mps";
 /// Maximum attitude error angle, rad.
 pub const MAX_ATT: &str = "max_att_err_rad";
+/// Largest absolute roll error over the run, rad.
+pub const MAX_ROLL: &str = "max_roll_err_rad";
+/// Largest absolute pitch error over the run, rad.
+pub const MAX_PITCH: &str = "max_pitch_err_rad";
 /// Largest absolute heading error over the run, rad.
 pub const MAX_HEADING: &str = "max_heading_err_rad";
 /// Maximum horizontal error averaged over the outage windows, m.
@@ -255,7 +259,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         None,
     ),
     nav(
-        "max_roll_err_rad",
+        MAX_ROLL,
         "max roll error",
         RAD,
         Group::Attitude,
@@ -271,7 +275,7 @@ pub const RUN_METRICS: &[RunMetric] = &[
         Some("improvement_mean_roll_pct"),
     ),
     nav(
-        "max_pitch_err_rad",
+        MAX_PITCH,
         "max pitch error",
         RAD,
         Group::Attitude,

@@ -172,7 +172,10 @@ impl RandomMotion {
     fn check_fit(&self, fs: f64, speed0: f64) -> std::result::Result<(), (&'static str, String)> {
         let bad = |f: &'static str, msg: String| Err((f, msg));
         let (window, what) = match self.grid {
-            Grid::Segment => (self.segment_s - 2.0 * self.margin_s, "segment_s − 2·margin_s"),
+            Grid::Segment => (
+                self.segment_s - 2.0 * self.margin_s,
+                "segment_s − 2·margin_s",
+            ),
             Grid::Free => (self.manoeuvre_s[0], "the shortest manoeuvre_s"),
         };
         let [flo, fhi] = self.carrier_hz;
@@ -188,9 +191,7 @@ impl RandomMotion {
         if fhi * window < 2.0 && self.dc_share < 1.0 {
             return bad(
                 "carrier_hz",
-                format!(
-                    "two whole cycles of {fhi} Hz do not fit a {window} s window ({what})"
-                ),
+                format!("two whole cycles of {fhi} Hz do not fit a {window} s window ({what})"),
             );
         }
         let [vlo, vhi] = self.speed_mps;

@@ -68,11 +68,23 @@ pub fn markdown(runs: &Table, per_seed: &Table) -> String {
     for m in &methods {
         let _ = write!(md, "| {m} |");
         for (metric, _) in SHOWN {
-            let pooled = Distribution::of(&values(runs, m, metric, None)).map_or("–".into(), |d| {
-                format!("{} [{}, {}]", fmt(d.median), fmt(d.median_ci_low), fmt(d.median_ci_high))
-            });
-            let per: Vec<f64> = seed_medians(per_seed, m, metric).iter().map(|p| p.1).collect();
-            let range = match (per.iter().copied().reduce(f64::min), per.iter().copied().reduce(f64::max)) {
+            let pooled =
+                Distribution::of(&values(runs, m, metric, None)).map_or("–".into(), |d| {
+                    format!(
+                        "{} [{}, {}]",
+                        fmt(d.median),
+                        fmt(d.median_ci_low),
+                        fmt(d.median_ci_high)
+                    )
+                });
+            let per: Vec<f64> = seed_medians(per_seed, m, metric)
+                .iter()
+                .map(|p| p.1)
+                .collect();
+            let range = match (
+                per.iter().copied().reduce(f64::min),
+                per.iter().copied().reduce(f64::max),
+            ) {
                 (Some(lo), Some(hi)) => format!("{} – {}", fmt(lo), fmt(hi)),
                 _ => "–".into(),
             };

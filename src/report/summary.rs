@@ -10,8 +10,8 @@ use crate::io::atomic::write_string;
 use crate::io::{Column, Table};
 use crate::metrics::Distribution;
 use crate::metrics::registry::{
-    self, FINAL_HORIZ, Group, IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HORIZ, MEAN_HORIZ,
-    MAX_HEADING, OUTAGE_AVG_MEAN_HORIZ, RunMetric,
+    self, FINAL_HORIZ, Group, IMP_MAX_HORIZ, IMP_MEAN_HORIZ, MAX_HEADING, MAX_HORIZ, MEAN_HORIZ,
+    OUTAGE_AVG_MEAN_HORIZ, RunMetric,
 };
 use crate::metrics::win_rate;
 use crate::results::ResultTable;
@@ -63,7 +63,12 @@ impl Tables {
 
     /// The Markdown summary.
     pub fn markdown(&self) -> String {
-        let mut md = markdown(&self.scenario, &self.runs, &self.outages, self.floor.as_ref());
+        let mut md = markdown(
+            &self.scenario,
+            &self.runs,
+            &self.outages,
+            self.floor.as_ref(),
+        );
         if let Some(s) = &self.seeds {
             md = super::seeds::markdown(&self.runs, s) + &md;
         }

@@ -41,7 +41,11 @@ fn floor_text(out: &Path, manifest: &Manifest) -> Result<Option<String>> {
         match t.remove(key) {
             Some(toml::Value::Table(x)) => Ok(x),
             None => Ok(toml::Table::new()),
-            Some(_) => Err(Error::invalid(copy.display().to_string(), key, "must be a table")),
+            Some(_) => Err(Error::invalid(
+                copy.display().to_string(),
+                key,
+                "must be a table",
+            )),
         }
     };
     let mut imu = table(&mut t, "imu")?;
@@ -60,7 +64,11 @@ fn floor_text(out: &Path, manifest: &Manifest) -> Result<Option<String>> {
 
 /// Compute the floor of the results folder `out` (the experiment of `manifest`) unless it
 /// is there already; the floor's folder, none when the experiment is error-free.
-pub(crate) fn ensure(out: &Path, manifest: &Manifest, jobs: Option<usize>) -> Result<Option<PathBuf>> {
+pub(crate) fn ensure(
+    out: &Path,
+    manifest: &Manifest,
+    jobs: Option<usize>,
+) -> Result<Option<PathBuf>> {
     let Some(text) = floor_text(out, manifest)? else {
         return Ok(None);
     };
@@ -68,7 +76,9 @@ pub(crate) fn ensure(out: &Path, manifest: &Manifest, jobs: Option<usize>) -> Re
     let path = dir.join(FLOOR_SCENARIO);
     let scenario = Scenario::parse(&text, &path)?;
     let want = Manifest::of(&scenario, &text, &path, Shard::ALL)?;
-    let done = dir.join(format!("{}.parquet", ResultTable::Runs.name())).exists()
+    let done = dir
+        .join(format!("{}.parquet", ResultTable::Runs.name()))
+        .exists()
         && read_manifest(&dir).is_ok_and(|m| m == want);
     if done {
         return Ok(Some(dir));

@@ -53,15 +53,19 @@ pub fn run(scenario_path: &Path, opts: &RunOptions, k: usize) -> Result<SeedsRep
         ));
     }
     let loaded = super::load(scenario_path, opts)?;
-    let out = opts.out.clone().unwrap_or_else(|| {
-        Path::new("results").join(format!("{}-seeds", loaded.scenario.name))
-    });
+    let out = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("results").join(format!("{}-seeds", loaded.scenario.name)));
     if out.join("manifest.toml").exists() {
         return Err(Error::Input(format!(
             "{} holds the results of one seed; a seeds run pools its seeds' folders in a \
              folder of its own: use another --out",
             out.display()
         )));
+    }
+    if opts.fresh {
+        discard(&out, scenario_path, &loaded.text)?;
     }
     let seeds: Vec<u64> = (0..k as u64).map(|i| loaded.scenario.seed + i).collect();
     let (mut computed, mut resumed) = (0, 0);
@@ -71,6 +75,7 @@ pub fn run(scenario_path: &Path, opts: &RunOptions, k: usize) -> Result<SeedsRep
         let o = RunOptions {
             seed: Some(s),
             out: Some(dir.clone()),
+            fresh: false,
             ..opts.clone()
         };
         let r = super::run(scenario_path, &o)?;
@@ -86,6 +91,26 @@ pub fn run(scenario_path: &Path, opts: &RunOptions, k: usize) -> Result<SeedsRep
         resumed,
         summary,
     })
+}
+
+/// `--fresh`: remove the pooled files and every seed's folder (a scenario file kept
+/// inside the folder, as a sweep's combination keeps its own, is written back).
+fn discard(out: &Path, scenario_path: &Path, text: &str) -> Result<()> {
+    super::folder::discard(out)?;
+    let p = out.join(format!("{SEEDS_TABLE}.parquet"));
+    if p.exists() {
+        std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
+    }
+    let entries = std::fs::read_dir(out).into_iter().flatten().flatten();
+    for e in entries {
+        if e.file_name().to_string_lossy().starts_with(SEED_PREFIX) && e.path().is_dir() {
+            std::fs::remove_dir_all(e.path()).map_err(|err| Error::io(e.path(), err))?;
+        }
+    }
+    if !scenario_path.exists() {
+        crate::io::atomic::write_string(scenario_path, text)?;
+    }
+    Ok(())
 }
 
 /// The rows of table `name` of every seed folder, one after another (empty when none has it).
@@ -116,7 +141,10 @@ fn pool(dirs: &[PathBuf], seeds: &[u64], out: &Path) -> Result<Table> {
         }
         Ok(t)
     };
-    let runs = write(concat(dirs, ResultTable::Runs.name())?, out.join("runs.parquet"))?;
+    let runs = write(
+        concat(dirs, ResultTable::Runs.name())?,
+        out.join("runs.parquet"),
+    )?;
     let outages = write(
         concat(dirs, ResultTable::Outages.name())?,
         out.join("outages.parquet"),
@@ -126,11 +154,22 @@ fn pool(dirs: &[PathBuf], seeds: &[u64], out: &Path) -> Result<Table> {
     let floor = (floor.n_rows() > 0)
         .then(|| write(floor, out.join(FLOOR_DIR).join("runs.parquet")))
         .transpose()?;
-    let per_seed = write(per_seed_summaries(dirs, seeds)?, out.join(format!("{SEEDS_TABLE}.parquet")))?;
+    let per_seed = write(
+        per_seed_summaries(dirs, seeds)?,
+        out.join(format!("{SEEDS_TABLE}.parquet")),
+    )?;
     let scenario = first_str(&runs, "scenario");
     let pooled = summary::summarise(&scenario, &runs, &outages, floor.as_ref())?;
-    let pooled = write(with_spread(pooled, &per_seed, seeds.len())?, out.join("summary.parquet"))?;
-    for name in ["reference.parquet", "errors.parquet", "signals.parquet", SCENARIO_COPY] {
+    let pooled = write(
+        with_spread(pooled, &per_seed, seeds.len())?,
+        out.join("summary.parquet"),
+    )?;
+    for name in [
+        "reference.parquet",
+        "errors.parquet",
+        "signals.parquet",
+        SCENARIO_COPY,
+    ] {
         let src = first.join(name);
         if src.exists() {
             let to = out.join(name);
@@ -183,7 +222,9 @@ fn with_spread(mut pooled: Table, per_seed: &Table, k: usize) -> Result<Table> {
         std::collections::HashMap::new();
     for i in 0..per_seed.n_rows() {
         if let (Some(k), Some(x)) = (key(per_seed, i), stat(per_seed, i)) {
-            let e = by_key.entry(k).or_insert((f64::INFINITY, f64::NEG_INFINITY));
+            let e = by_key
+                .entry(k)
+                .or_insert((f64::INFINITY, f64::NEG_INFINITY));
             *e = (e.0.min(x), e.1.max(x));
         }
     }

@@ -11,12 +11,14 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use super::seeds::{SEED_MEDIAN_MAX, SEED_MEDIAN_MIN, SEEDS};
 use super::{RunOptions, run};
 use crate::error::{Error, Result, describe_toml_error};
 use crate::io::atomic::write_string;
 use crate::io::{Column, Table};
 use crate::metrics::registry::{
-    IMP_MAX_HORIZ, IMP_MEAN_HORIZ, IMP_RMSE_GYRO_Z, MAX_ATT, MAX_HORIZ, MEAN_HORIZ,
+    IMP_MAX_HORIZ, IMP_MEAN_HORIZ, IMP_RMSE_GYRO_Z, MAX_ATT, MAX_HEADING, MAX_HORIZ, MAX_PITCH,
+    MAX_ROLL, MEAN_HORIZ,
 };
 
 /// Where a swept value is written in a method entry.
@@ -57,6 +59,9 @@ pub struct SweepConfig {
     /// Master seed (default: the scenario's).
     #[serde(default)]
     pub seed: Option<u64>,
+    /// Master seeds per combination, pooled (default 1): the seed, then the next ones.
+    #[serde(default)]
+    pub seeds: Option<usize>,
     /// The grid.
     #[serde(rename = "vary")]
     pub vary: Vec<Vary>,
@@ -114,6 +119,11 @@ pub const MEDIAN_IMP_MAX: &str = "median_improvement_max_horiz_pct";
 pub const MEDIAN_IMP_MEAN: &str = "median_improvement_mean_horiz_pct";
 /// `sweep.parquet`: paired win rate of the max horizontal error against the baseline.
 pub const WIN_MAX: &str = "win_rate_vs_baseline_max_horiz";
+/// `sweep.parquet`: the smallest per-seed median improvement of the max error, % (null
+/// for one seed).
+pub const SEED_MIN_IMP_MAX: &str = "seed_min_improvement_max_horiz_pct";
+/// `sweep.parquet`: the largest per-seed median improvement of the max error, %.
+pub const SEED_MAX_IMP_MAX: &str = "seed_max_improvement_max_horiz_pct";
 /// `sweep.parquet`: paired win rate of the mean horizontal error against the baseline.
 pub const WIN_MEAN: &str = "win_rate_vs_baseline_mean_horiz";
 
@@ -462,9 +472,12 @@ pub fn sweep(path: &Path, out: &Path, jobs: Option<usize>) -> Result<SweepReport
             fresh: true,
             ..Default::default()
         };
-        let summary = run(&c.scenario_path, &opts)?
-            .summary
-            .expect("an unsharded run merges its summary");
+        let summary = match cfg.seeds {
+            Some(k) if k != 1 => super::seeds::run(&c.scenario_path, &opts, k)?.summary,
+            _ => run(&c.scenario_path, &opts)?
+                .summary
+                .expect("an unsharded run merges its summary"),
+        };
         for (vl, (ml, params)) in &c.variant_of {
             rows.push(sweep_row(
                 &summary,
@@ -477,7 +490,7 @@ pub fn sweep(path: &Path, out: &Path, jobs: Option<usize>) -> Result<SweepReport
             ));
         }
     }
-    let table = rows.finish(cfg.runs);
+    let table = rows.finish(cfg.runs, cfg.seeds.unwrap_or(1));
     table.write_parquet(&out.join("sweep.parquet"))?;
     Ok(SweepReport { table })
 }
@@ -532,6 +545,9 @@ fn sweep_row(
         win_mean: get("win_rate_mean_horiz_err_m", "win_rate", baseline),
         med_max_att: get(MAX_ATT, "median", ""),
         imp_rmse_gyro_z: get(IMP_RMSE_GYRO_Z, "median", ""),
+        med_att: ATTITUDE_MAX.map(|m| get(m, "median", "")),
+        imp_max_seed_lo: get(IMP_MAX_HORIZ, SEED_MEDIAN_MIN, ""),
+        imp_max_seed_hi: get(IMP_MAX_HORIZ, SEED_MEDIAN_MAX, ""),
     }
 }
 
@@ -553,7 +569,18 @@ struct SweepRow {
     win_mean: Option<f64>,
     med_max_att: Option<f64>,
     imp_rmse_gyro_z: Option<f64>,
+    med_att: [Option<f64>; 3],
+    imp_max_seed_lo: Option<f64>,
+    imp_max_seed_hi: Option<f64>,
 }
+
+/// The roll, pitch and heading metrics whose medians a sweep row keeps, and its columns.
+const ATTITUDE_MAX: [&str; 3] = [MAX_ROLL, MAX_PITCH, MAX_HEADING];
+const ATTITUDE_COLUMNS: [&str; 3] = [
+    "median_max_roll_err_rad",
+    "median_max_pitch_err_rad",
+    "median_max_heading_err_rad",
+];
 
 /// Reads one metric of a sweep row.
 type Getter = fn(&SweepRow) -> Option<f64>;
@@ -566,7 +593,7 @@ impl SweepRows {
         self.0.push(r);
     }
 
-    fn finish(self, runs: usize) -> Table {
+    fn finish(self, runs: usize, seeds: usize) -> Table {
         let r = &self.0;
         let mut t = Table::new();
         t.push("combo", Column::I64(r.iter().map(|x| x.combo).collect()));
@@ -587,7 +614,8 @@ impl SweepRows {
             Column::Str(r.iter().map(|x| x.params.clone()).collect()),
         );
         t.push("runs", Column::I64(vec![runs as i64; r.len()]));
-        let cols: [(&str, Getter); 12] = [
+        t.push(SEEDS, Column::I64(vec![seeds as i64; r.len()]));
+        let cols: [(&str, Getter); 14] = [
             (MEDIAN_MAX, |x| x.med_max),
             ("median_max_horiz_err_ci95_low_m", |x| x.med_max_lo),
             ("median_max_horiz_err_ci95_high_m", |x| x.med_max_hi),
@@ -600,9 +628,14 @@ impl SweepRows {
             (WIN_MEAN, |x| x.win_mean),
             ("median_max_att_err_rad", |x| x.med_max_att),
             ("median_improvement_rmse_gyro_z_pct", |x| x.imp_rmse_gyro_z),
+            (SEED_MIN_IMP_MAX, |x| x.imp_max_seed_lo),
+            (SEED_MAX_IMP_MAX, |x| x.imp_max_seed_hi),
         ];
         for (name, f) in cols {
             t.push(name, Column::F64(r.iter().map(f).collect()));
+        }
+        for (k, name) in ATTITUDE_COLUMNS.into_iter().enumerate() {
+            t.push(name, Column::F64(r.iter().map(|x| x.med_att[k]).collect()));
         }
         t
     }
