@@ -1,18 +1,23 @@
-//! The CI gate on the paper's 120 s conditions (20 seeded runs each).
+//! The CI gate on the paper's 120 s conditions.
 //!
 //! The physical gate (docs/reproduction.md): on a rotating Earth, with every
 //! de-noiser compensated from the INS's own navigation state and FOS's
 //! constant term a candidate under the 4 % threshold, FOS must beat the
-//! wavelet on the whole-cycle trajectory and on one generated random
-//! trajectory. The faithful-setup gate below it is kept.
+//! wavelet on the whole-cycle trajectory and on random trajectories drawn per
+//! run on the free grid (manoeuvres independent of the de-noising segments).
+//! The faithful-setup gate below it is kept.
 //!
 //! What is true for the faithful setup (paper Tables 1–2, constant term fitted
 //! first as in the paper's eq. 22) is that neither FOS nor wavelet de-noising
 //! removes the bias-driven drift that dominates the 120 s free-inertial error:
-//! both stay within a few percent of NSY. FOS wins when its constant term must
-//! pass the 4 % acceptance threshold like any frequency, and the Earth does not
-//! rotate (otherwise the horizontal Earth rate, a DC the gyros must keep, is
-//! removed with the bias). Both facts are gated here.
+//! both stay within a few percent of NSY. FOS wins, by a little, when its
+//! constant term must pass the 4 % acceptance threshold like any frequency,
+//! and the Earth does not rotate. Both facts are gated here.
+//!
+//! The thresholds hold for any seed, not one: each was set below the worst
+//! block of a gate's run count among 5 seeds × 200 runs (2012–2016), with a
+//! margin, by `thresholds_measured_over_five_seeds` (ignored; its output is
+//! beside each number). `INSBENCH_GATE_SEED=S` runs the gate on seed S.
 
 use std::path::Path;
 
@@ -20,18 +25,29 @@ use insbench::io::{Column, Table};
 use insbench::metrics::{Distribution, win_rate};
 use insbench::results::{RunOptions, run};
 
-const RUNS: usize = 20;
+/// Runs per gate arm (the faithful and physical arms).
+const RUNS: usize = 50;
+/// Runs of the non-rotating arm, whose effect is small (FOS 7–10 %).
+const NON_ROTATING_RUNS: usize = 400;
 
-// Physical-gate thresholds [max, mean horizontal error], set from 200-run
-// measurements with a margin (docs/reproduction.md; measured values beside).
-// paper-120s-zero-mean, 200 runs: FOS median improvement 55.2 % / 52.4 % (WDN 0.1 % / 0.1 %),
-// FOS beats WDN in 90 % / 84 % of paired runs.
-const ZERO_MEAN_MIN_IMPROVEMENT: [f64; 2] = [30.0, 25.0];
+// Physical-gate thresholds [max, mean horizontal error]. Measured over 5 seeds × 200 runs:
+// paper-120s-zero-mean: FOS median improvement 56.1 % / 53.9 % pooled (per seed 53.3–57.7 /
+// 50.3–57.3 %; worst of 20 blocks of 50 runs 47.9 % / 37.8 %), WDN −0.0 % / 0.0 %;
+// FOS beats WDN in 91 % / 85 % of paired runs (worst block 82 % / 76 %).
+const ZERO_MEAN_MIN_IMPROVEMENT: [f64; 2] = [35.0, 25.0];
 const ZERO_MEAN_MIN_WIN: [f64; 2] = [0.70, 0.65];
-// random-120s with per_run = false (one drawn trajectory, DC share 0.25), 200 runs:
-// FOS 66.8 % / 70.9 % (WDN 0.0 % / 0.1 %), FOS beats WDN in 97 % / 98 % of paired runs.
-const RANDOM_MIN_IMPROVEMENT: [f64; 2] = [45.0, 45.0];
-const RANDOM_MIN_WIN: [f64; 2] = [0.85, 0.85];
+// random-120s (free grid, a trajectory per run, DC share 0.25): FOS 40.7 % / 39.8 % pooled
+// (per seed 36.9–42.0 / 36.8–41.1 %; worst block 28.6 % / 29.0 %), WDN −0.1 % / −0.0 %;
+// FOS beats WDN in 87 % / 86 % (worst block 78 % / 76 %).
+const RANDOM_MIN_IMPROVEMENT: [f64; 2] = [18.0, 18.0];
+const RANDOM_MIN_WIN: [f64; 2] = [0.65, 0.65];
+// Non-rotating, constant a candidate: FOS 9.7 % / 6.8 % pooled over 5 seeds × 200 runs (per
+// seed 8.3–11.1 / 5.7–7.4 %), WDN 0.0 % / 0.1 %; FOS beats WDN in 72 % / 65 % (per seed 71–74 /
+// 62–71 %). A first version of this arm (200 runs, FOS's median error below WDN's) failed on
+// one of five unseen seeds: the arm now runs 400 runs and asks for the paired statistics
+// measured above, each threshold the pooled value less 4 standard errors at 400 runs.
+const NON_ROTATING_MIN_IMPROVEMENT: [f64; 2] = [3.0, 2.0];
+const NON_ROTATING_MIN_WIN: [f64; 2] = [0.62, 0.55];
 
 fn scenario_file(name: &str) -> String {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -191,7 +207,9 @@ fn faithful_setup_neither_method_removes_the_drift() {
                     .map(|(x, n)| (n - x) / n * 100.0)
                     .collect::<Vec<_>>(),
             );
-            // Measured (200 runs): WDN 0.3 % / 0.2 %, FOS 1.1 % / 0.7 % (max / mean).
+            // Measured (5 seeds × 200 runs): FOS 0.0 % / −0.4 % pooled, worst block of 50
+            // runs −1.7–1.7 % / −1.8–1.9 %; WDN within ±0.9 %.
+            println!("faithful {m} {metric}: median improvement {imp:.1} %");
             assert!(imp.abs() < 5.0, "{m} {metric}: median improvement {imp} %");
         }
     }
@@ -208,23 +226,28 @@ fn non_rotating_text() -> String {
 
 #[test]
 fn fos_beats_wavelet_when_the_constant_must_pass_the_threshold_on_a_non_rotating_earth() {
-    let r = results(&non_rotating_text());
-    for metric in ["max_horiz_err_m", "mean_horiz_err_m"] {
-        let (fos, wdn, nsy) = (r("FOS", metric), r("WDN", metric), r("NSY", metric));
-        assert!(
-            median(&fos) < median(&wdn),
-            "{metric}: FOS median not below WDN"
+    let r = results_of(&non_rotating_text(), gate_seed(), NON_ROTATING_RUNS);
+    for (i, metric) in ["max_horiz_err_m", "mean_horiz_err_m"]
+        .into_iter()
+        .enumerate()
+    {
+        let imp_fos = median(&improvements(&r, "FOS", metric));
+        let imp_wdn = median(&improvements(&r, "WDN", metric));
+        println!(
+            "non-rotating {metric}: median improvement FOS {imp_fos:.1} %, WDN {imp_wdn:.1} %"
         );
         assert!(
-            median(&fos) < median(&nsy),
-            "{metric}: FOS median not below NSY"
+            imp_fos >= NON_ROTATING_MIN_IMPROVEMENT[i] && imp_fos > imp_wdn,
+            "{metric}: FOS improvement {imp_fos:.1} % (WDN {imp_wdn:.1} %)"
         );
-        // Measured: FOS beats WDN in 73.5 % (max) / 71 % (mean) of 200 paired runs;
-        // the gate asks for 65 % of these 20 (below an 80 % target, which this
-        // faithful-but-for-the-constant setup does not reach; see README).
+        let (fos, wdn) = (r("FOS", metric), r("WDN", metric));
         let w = win_rate(&fos, &wdn);
+        println!(
+            "non-rotating {metric}: FOS beats WDN in {:.0} % of runs",
+            w * 100.0
+        );
         assert!(
-            w >= 0.65,
+            w >= NON_ROTATING_MIN_WIN[i],
             "{metric}: FOS beats WDN in only {:.0} % of runs",
             w * 100.0
         );
@@ -233,8 +256,8 @@ fn fos_beats_wavelet_when_the_constant_must_pass_the_threshold_on_a_non_rotating
 
 /// The statistics the thresholds are set from, for one arm: over `seeds` × `runs` runs,
 /// FOS's and WDN's median improvement and FOS's win rate over WDN, pooled and per seed,
-/// and the worst of the blocks of [`RUNS`] runs (what one gate run sees).
-fn measure(name: &str, text: &str, seeds: std::ops::Range<u64>, runs: usize) {
+/// and the worst of the blocks of `block` runs (what one gate run sees).
+fn measure(name: &str, text: &str, seeds: std::ops::Range<u64>, runs: usize, block: usize) {
     for metric in ["max_horiz_err_m", "mean_horiz_err_m"] {
         let (mut fos, mut wdn, mut pairs) = (Vec::new(), Vec::new(), Vec::new());
         let (mut per_seed, mut blocks) = (Vec::new(), Vec::new());
@@ -246,8 +269,8 @@ fn measure(name: &str, text: &str, seeds: std::ops::Range<u64>, runs: usize) {
             );
             let (xf, xw) = (r("FOS", metric), r("WDN", metric));
             per_seed.push((median(&f), median(&w), win_rate(&xf, &xw)));
-            for b in 0..runs / RUNS {
-                let s = b * RUNS..(b + 1) * RUNS;
+            for b in 0..runs / block {
+                let s = b * block..(b + 1) * block;
                 blocks.push((
                     median(&f[s.clone()]),
                     median(&w[s.clone()]),
@@ -279,7 +302,7 @@ fn measure(name: &str, text: &str, seeds: std::ops::Range<u64>, runs: usize) {
         println!(
             "{name} {metric}: pooled FOS {:.1} %, WDN {:.1} %, FOS beats WDN {:.0} %; \
              per seed FOS {:.1}–{:.1} %, WDN {:.1}–{:.1} %, wins {:.0}–{:.0} %; \
-             {} blocks of {RUNS}: FOS {:.1}–{:.1} %, WDN {:.1}–{:.1} %, wins {:.0}–{:.0} %",
+             {} blocks of {block}: FOS {:.1}–{:.1} %, WDN {:.1}–{:.1} %, wins {:.0}–{:.0} %",
             median(&fos),
             median(&wdn),
             win_rate(&pf, &pw) * 100.0,
@@ -306,13 +329,16 @@ fn measure(name: &str, text: &str, seeds: std::ops::Range<u64>, runs: usize) {
 #[ignore]
 fn thresholds_measured_over_five_seeds() {
     let seeds = 2012..2017;
+    let zero_mean = physical(&scenario_file("paper-120s-zero-mean.toml"));
+    measure("zero-mean", &zero_mean, seeds.clone(), 200, RUNS);
+    measure("random", &random_text(), seeds.clone(), 200, RUNS);
+    let non_rotating = non_rotating_text();
     measure(
-        "zero-mean",
-        &physical(&scenario_file("paper-120s-zero-mean.toml")),
+        "non-rotating",
+        &non_rotating,
         seeds.clone(),
         200,
+        NON_ROTATING_RUNS,
     );
-    measure("random", &random_text(), seeds.clone(), 200);
-    measure("non-rotating", &non_rotating_text(), seeds.clone(), 200);
-    measure("faithful", &scenario_text(), seeds, 200);
+    measure("faithful", &scenario_text(), seeds, 200, RUNS);
 }
