@@ -8,8 +8,9 @@ use crate::error::Result;
 use crate::io::atomic::write_string;
 use crate::io::{Column, Table};
 use crate::results::ResultTable;
+use crate::results::seeds::SEEDS;
 use crate::results::sweep::{
-    COMBO_PREFIX, MEDIAN_IMP_MAX, MEDIAN_IMP_MEAN, MEDIAN_MAX, MEDIAN_MEAN, WIN_MAX, WIN_MEAN,
+    COMBO_PREFIX, MEDIAN_IMP_MAX, SEED_MAX_IMP_MAX, SEED_MIN_IMP_MAX, MEDIAN_IMP_MEAN, MEDIAN_MAX, MEDIAN_MEAN, WIN_MAX, WIN_MEAN,
 };
 
 /// Write `sweep.md` and the map of sweep folder `dir` (titled `title`), and each
@@ -57,10 +58,11 @@ pub fn markdown(t: &Table, title: &str) -> String {
         Some(Column::F64(v)) => v.clone(),
         _ => vec![None; t.n_rows()],
     };
-    let runs = match t.column("runs") {
+    let first_int = |name: &str| match t.column(name) {
         Some(Column::I64(r)) => r.first().copied().unwrap_or(0),
         _ => 0,
     };
+    let (runs, seeds) = (first_int("runs"), first_int(SEEDS).max(1));
     let (setting, variant) = (text("setting"), text("variant"));
     let [med_max, med_mean, imp_max, imp_mean, win_max, win_mean] = [
         MEDIAN_MAX,
@@ -71,12 +73,23 @@ pub fn markdown(t: &Table, title: &str) -> String {
         WIN_MEAN,
     ]
     .map(num);
+    let [seed_lo, seed_hi] = [SEED_MIN_IMP_MAX, SEED_MAX_IMP_MAX].map(num);
     let f = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{v:.1}"));
+    // With several seeds, the range of the per-seed medians follows the pooled one.
+    let spread = |i: usize| match (seed_lo[i], seed_hi[i]) {
+        (Some(lo), Some(hi)) if seeds > 1 => format!(" {{{lo:.1}–{hi:.1}}}"),
+        _ => String::new(),
+    };
+    let per = if seeds > 1 {
+        format!("{seeds} seeds × {runs} runs pooled per combination ({{per-seed range}} of the max-error improvement)")
+    } else {
+        format!("{runs} runs per combination")
+    };
     let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.0} %", v * 100.0));
     let mut md = String::new();
     let _ = writeln!(
         md,
-        "# {title}: {runs} runs per combination\n\n| setting | method | median max horiz. error (m) | median mean horiz. error (m) | median improvement max / mean (%) | win rate vs baseline (max / mean) |\n|---|---|---|---|---|---|"
+        "# {title}: {per}\n\n| setting | method | median max horiz. error (m) | median mean horiz. error (m) | median improvement max / mean (%) | win rate vs baseline (max / mean) |\n|---|---|---|---|---|---|"
     );
     for i in 0..t.n_rows() {
         let s = if setting[i].is_empty() {
@@ -86,11 +99,12 @@ pub fn markdown(t: &Table, title: &str) -> String {
         };
         let _ = writeln!(
             md,
-            "| {s} | {} | {} | {} | {} / {} | {} / {} |",
+            "| {s} | {} | {} | {} | {}{} / {} | {} / {} |",
             variant[i],
             f(med_max[i]),
             f(med_mean[i]),
             f(imp_max[i]),
+            spread(i),
             f(imp_mean[i]),
             pct(win_max[i]),
             pct(win_mean[i])
