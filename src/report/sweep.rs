@@ -10,7 +10,8 @@ use crate::io::{Column, Table};
 use crate::results::ResultTable;
 use crate::results::seeds::SEEDS;
 use crate::results::sweep::{
-    COMBO_PREFIX, MEDIAN_IMP_MAX, SEED_MAX_IMP_MAX, SEED_MIN_IMP_MAX, MEDIAN_IMP_MEAN, MEDIAN_MAX, MEDIAN_MEAN, WIN_MAX, WIN_MEAN,
+    COMBO_PREFIX, MEDIAN_IMP_MAX, MEDIAN_IMP_MEAN, MEDIAN_MAX, MEDIAN_MEAN, SEED_MAX_IMP_MAX,
+    SEED_MIN_IMP_MAX, WIN_MAX, WIN_MEAN,
 };
 
 /// Write `sweep.md` and the map of sweep folder `dir` (titled `title`), and each
@@ -48,6 +49,27 @@ fn combination_folders(dir: &Path) -> Result<Vec<std::path::PathBuf>> {
     Ok(found)
 }
 
+/// The first value of an integer column of the sweep table (0 when absent).
+fn first_int(t: &Table, name: &str) -> i64 {
+    match t.column(name) {
+        Some(Column::I64(r)) => r.first().copied().unwrap_or(0),
+        _ => 0,
+    }
+}
+
+/// What each combination pooled, for the title: its runs, and its seeds when several.
+fn runs_line(t: &Table) -> String {
+    let (runs, seeds) = (first_int(t, "runs"), first_int(t, SEEDS));
+    if seeds > 1 {
+        format!(
+            "{seeds} seeds × {runs} runs pooled per combination ({{per-seed range}} of the \
+             max-error improvement)"
+        )
+    } else {
+        format!("{runs} runs per combination")
+    }
+}
+
 /// The sweep table as Markdown.
 pub fn markdown(t: &Table, title: &str) -> String {
     let text = |name: &str| match t.column(name) {
@@ -58,11 +80,7 @@ pub fn markdown(t: &Table, title: &str) -> String {
         Some(Column::F64(v)) => v.clone(),
         _ => vec![None; t.n_rows()],
     };
-    let first_int = |name: &str| match t.column(name) {
-        Some(Column::I64(r)) => r.first().copied().unwrap_or(0),
-        _ => 0,
-    };
-    let (runs, seeds) = (first_int("runs"), first_int(SEEDS).max(1));
+    let seeds = first_int(t, SEEDS).max(1);
     let (setting, variant) = (text("setting"), text("variant"));
     let [med_max, med_mean, imp_max, imp_mean, win_max, win_mean] = [
         MEDIAN_MAX,
@@ -80,11 +98,7 @@ pub fn markdown(t: &Table, title: &str) -> String {
         (Some(lo), Some(hi)) if seeds > 1 => format!(" {{{lo:.1}–{hi:.1}}}"),
         _ => String::new(),
     };
-    let per = if seeds > 1 {
-        format!("{seeds} seeds × {runs} runs pooled per combination ({{per-seed range}} of the max-error improvement)")
-    } else {
-        format!("{runs} runs per combination")
-    };
+    let per = runs_line(t);
     let pct = |x: Option<f64>| x.map_or("–".to_string(), |v| format!("{:.0} %", v * 100.0));
     let mut md = String::new();
     let _ = writeln!(

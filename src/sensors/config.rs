@@ -394,6 +394,13 @@ impl ErrorSources {
         }
     }
 
+    /// Leave error-free every axis whose errors are switched off.
+    fn switch_off(self, axes: &mut [AxisErrors; 6]) {
+        for axis in Axis::ALL.into_iter().filter(|&a| !self.keeps(a)) {
+            axes[axis.index()] = AxisErrors::NONE;
+        }
+    }
+
     /// Whether the errors of `axis` are added.
     pub fn keeps(self, axis: Axis) -> bool {
         match self {
@@ -472,11 +479,7 @@ impl ImuErrorConfig {
                 a.white_density *= k;
             }
         }
-        for axis in Axis::ALL {
-            if !self.errors.keeps(axis) {
-                axes[axis.index()] = AxisErrors::NONE;
-            }
-        }
+        self.errors.switch_off(&mut axes);
         Ok(ErrorModel {
             profile: name.to_string(),
             axes,
