@@ -347,7 +347,7 @@ pub(crate) fn existing_manifest(out: &Path) -> Result<Option<Manifest>> {
         return Err(Error::Input(format!(
             "{} holds results without a manifest.toml (an older insbench merge writes none), \
              so they cannot be checked against this experiment; use another --out, or \
-             --fresh to discard them",
+             discard them (`insbench run --fresh`, or delete the folder)",
             out.display()
         )));
     }
