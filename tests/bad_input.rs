@@ -375,3 +375,12 @@ fn seeds_0_an_unknown_grid_or_error_switch_and_a_free_grid_too_long_exit_2() {
         assert!(!out.exists());
     }
 }
+
+#[test]
+fn a_report_of_a_folder_that_does_not_exist_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("no-such-results");
+    let o = cli(&["report", missing.to_str().unwrap()]);
+    assert_bad_input(&o, "no such folder");
+    assert!(!missing.exists());
+}

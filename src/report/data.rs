@@ -119,6 +119,13 @@ fn methods_of(runs: &Table, path: &Path) -> Result<Vec<Method>> {
 impl Results {
     /// Load the result files of `dir`; reference.parquet and runs.parquet are required.
     pub fn load(dir: &Path) -> Result<Results> {
+        if !dir.is_dir() {
+            return Err(Error::Input(format!(
+                "{}: no such folder (a results folder is written by `insbench run`, or by \
+                 `insbench merge` of the shards)",
+                dir.display()
+            )));
+        }
         let need = |name: &str| -> Result<Table> {
             let p = dir.join(name);
             if !p.exists() {

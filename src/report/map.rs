@@ -47,12 +47,14 @@ fn param_of<'a>(params: &'a str, key: &str) -> Option<&'a str> {
         .find_map(|p| p.strip_prefix(key).and_then(|r| r.strip_prefix('=')))
 }
 
-/// The map's rows (settings, in first-seen order) and columns (method variants with
-/// parameters, in first-seen order).
+/// The map's rows (settings, in first-seen order) and columns (method variants but the
+/// baseline, in first-seen order; a table without the `baseline` column takes the
+/// variants with parameters).
 fn rows_and_columns(
     setting: &[String],
     variant: &[String],
     params: &[String],
+    baseline: Option<&[bool]>,
 ) -> (Vec<String>, Vec<String>) {
     let mut rows: Vec<String> = Vec::new();
     let mut cols: Vec<String> = Vec::new();
@@ -60,7 +62,11 @@ fn rows_and_columns(
         if !rows.contains(&setting[i]) {
             rows.push(setting[i].clone());
         }
-        if !params[i].is_empty() && !cols.contains(&variant[i]) {
+        let column = match baseline {
+            Some(b) => !b[i],
+            None => !params[i].is_empty(),
+        };
+        if column && !cols.contains(&variant[i]) {
             cols.push(variant[i].clone());
         }
     }
@@ -80,7 +86,11 @@ impl Map {
             Some(Column::F64(v)) => v.clone(),
             _ => Vec::new(),
         };
-        let (rows, cols) = rows_and_columns(&setting, &variant, &params);
+        let baseline = match t.column(crate::results::sweep::BASELINE) {
+            Some(Column::Bool(b)) => Some(b.as_slice()),
+            _ => None,
+        };
+        let (rows, cols) = rows_and_columns(&setting, &variant, &params, baseline);
         let mut values = vec![vec![None; cols.len()]; rows.len()];
         let find = |row: &str, m: &str, comp: Option<&str>| {
             (0..setting.len()).find(|&i| {
@@ -157,7 +167,8 @@ impl Plot for Map {
     fn size(&self) -> (u32, u32) {
         let w = LEFT + CELL_W * self.cols.len() as i32 + 20;
         let h = TOP + CELL_H * self.rows.len() as i32 + 60;
-        (w.max(600) as u32, h as u32)
+        // Wide enough for the caption, however few the columns.
+        (w.max(840) as u32, h as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult
@@ -261,6 +272,19 @@ mod tests {
         assert_eq!(m.cols, ["WDN compensate=nav", "FOS compensate=nav"]);
         assert_eq!(m.marks, vec![vec![false, true], vec![false, false]]);
         assert_eq!(m.values[1][1], Some(90.0));
+    }
+
+    #[test]
+    fn a_sweep_of_scenario_settings_only_maps_every_method_but_the_baseline() {
+        let mut t = sweep_table();
+        let s = |v: &[&str]| Column::Str(v.iter().map(|x| x.to_string()).collect());
+        t.columns[2] = s(&["NSY", "WDN", "FOS", "NSY", "WDN", "FOS"]);
+        t.columns[3] = s(&["", "", "", "", "", ""]);
+        let b = [true, false, false, true, false, false];
+        t.push("baseline", Column::Bool(b.to_vec()));
+        let m = Map::from_sweep(&t, "t");
+        assert_eq!(m.cols, ["WDN", "FOS"]);
+        assert_eq!(m.values[0], [Some(4.0), Some(85.0)]);
     }
 
     #[test]

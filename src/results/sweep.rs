@@ -109,6 +109,8 @@ fn set_path(table: &mut toml::Table, path: &str, value: toml::Value, ctx: &str) 
 
 /// Prefix of a combination's results folder in a sweep's folder (`combo-000`, …).
 pub const COMBO_PREFIX: &str = "combo-";
+/// `sweep.parquet`: whether the row is its combination's baseline (the map leaves it out).
+pub const BASELINE: &str = "baseline";
 /// `sweep.parquet`: median max horizontal error, m.
 pub const MEDIAN_MAX: &str = "median_max_horiz_err_m";
 /// `sweep.parquet`: median mean horizontal error, m.
@@ -528,6 +530,7 @@ fn sweep_row(
     let get =
         |metric: &str, stat: &str, versus: &str| summary_stat(summary, vl, metric, stat, versus);
     SweepRow {
+        baseline: vl == baseline,
         combo: ci as i64,
         setting: setting.to_string(),
         method: ml.to_string(),
@@ -552,6 +555,7 @@ fn sweep_row(
 }
 
 struct SweepRow {
+    baseline: bool,
     combo: i64,
     setting: String,
     method: String,
@@ -612,6 +616,10 @@ impl SweepRows {
         t.push(
             "params",
             Column::Str(r.iter().map(|x| x.params.clone()).collect()),
+        );
+        t.push(
+            BASELINE,
+            Column::Bool(r.iter().map(|x| x.baseline).collect()),
         );
         t.push("runs", Column::I64(vec![runs as i64; r.len()]));
         t.push(SEEDS, Column::I64(vec![seeds as i64; r.len()]));
