@@ -172,8 +172,11 @@ fn pool(dirs: &[PathBuf], seeds: &[u64], out: &Path) -> Result<Table> {
     ] {
         let src = first.join(name);
         if src.exists() {
+            // Copied under a temporary name and renamed: never a half-written file.
             let to = out.join(name);
-            std::fs::copy(&src, &to).map_err(|e| Error::io(&to, e))?;
+            let tmp = crate::io::atomic::temp_path(&to);
+            std::fs::copy(&src, &tmp).map_err(|e| Error::io(&tmp, e))?;
+            std::fs::rename(&tmp, &to).map_err(|e| Error::io(&to, e))?;
         }
     }
     Ok(pooled)
