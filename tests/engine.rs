@@ -45,30 +45,38 @@ fn results_do_not_depend_on_thread_count() {
     assert_eq!(runs.n_rows(), 6 * 2);
 }
 
+/// The final tables of a results folder that merged shards must reproduce.
+const FINAL_TABLES: [&str; 6] = [
+    "runs",
+    "outages",
+    "errors",
+    "outage_errors",
+    "signals",
+    "summary",
+];
+
+/// Shards 0..n of scenario `s`, each computed alone into `dir/part<k>` (and not summarised).
+fn shard_parts(s: &Path, dir: &Path, n: usize) -> Vec<std::path::PathBuf> {
+    (0..n)
+        .map(|k| {
+            let p = dir.join(format!("part{k}"));
+            let r = run(s, &opts(&p, 1, Shard { index: k, count: n })).unwrap();
+            assert!(r.summary.is_none(), "a shard must not summarise alone");
+            p
+        })
+        .collect()
+}
+
 #[test]
 fn merged_shards_equal_an_unsharded_run() {
     let dir = tempfile::tempdir().unwrap();
     let s = common::small_scenario(dir.path(), 7, 2, common::BASIC_METHODS);
     let whole = dir.path().join("whole");
     run(&s, &opts(&whole, 2, Shard::ALL)).unwrap();
-    let parts: Vec<_> = (0..3)
-        .map(|k| {
-            let p = dir.path().join(format!("part{k}"));
-            let r = run(&s, &opts(&p, 1, Shard { index: k, count: 3 })).unwrap();
-            assert!(r.summary.is_none(), "a shard must not summarise alone");
-            p
-        })
-        .collect();
+    let parts = shard_parts(&s, dir.path(), 3);
     let merged = dir.path().join("merged");
     merge(&parts, &merged).unwrap();
-    for name in [
-        "runs",
-        "outages",
-        "errors",
-        "outage_errors",
-        "signals",
-        "summary",
-    ] {
+    for name in FINAL_TABLES {
         assert_eq!(read(&whole, name), read(&merged, name), "{name} differs");
     }
     assert_eq!(
@@ -674,13 +682,7 @@ fn held_made_and_per_epoch_reference_terms_give_the_same_bits() {
 fn a_merged_folder_is_extended_by_its_experiment_and_refuses_another() {
     let dir = tempfile::tempdir().unwrap();
     let s = common::small_scenario(dir.path(), 7, 2, common::BASIC_METHODS);
-    let parts: Vec<_> = (0..3)
-        .map(|k| {
-            let p = dir.path().join(format!("part{k}"));
-            run(&s, &opts(&p, 1, Shard { index: k, count: 3 })).unwrap();
-            p
-        })
-        .collect();
+    let parts = shard_parts(&s, dir.path(), 3);
     let merged = dir.path().join("merged");
     merge(&parts, &merged).unwrap();
     // The same experiment: nothing to compute.
@@ -692,14 +694,7 @@ fn a_merged_folder_is_extended_by_its_experiment_and_refuses_another() {
     let ext = run(&s, &o).unwrap();
     assert_eq!((ext.computed, ext.resumed), (2, 7));
     let fresh = fresh_run(&s, dir.path(), 9);
-    for name in [
-        "runs",
-        "outages",
-        "errors",
-        "outage_errors",
-        "signals",
-        "summary",
-    ] {
+    for name in FINAL_TABLES {
         let bytes = |d: &Path| std::fs::read(d.join(format!("{name}.parquet"))).unwrap();
         assert!(
             bytes(&merged) == bytes(&fresh),
@@ -804,18 +799,14 @@ fn the_floor_is_the_experiment_without_sensor_errors() {
     else {
         panic!("summary columns");
     };
-    let floor_max = |method: &str| {
+    let median = |method: &str, metric: &str| {
         (0..m.len())
-            .find(|&i| m[i] == method && k[i] == "floor_max_horiz_err_m")
+            .find(|&i| m[i] == method && k[i] == metric)
             .and_then(|i| v[i])
             .unwrap()
     };
-    let noisy_max = |method: &str| {
-        (0..m.len())
-            .find(|&i| m[i] == method && k[i] == "max_horiz_err_m")
-            .and_then(|i| v[i])
-            .unwrap()
-    };
+    let floor_max = |method: &str| median(method, "floor_max_horiz_err_m");
+    let noisy_max = |method: &str| median(method, "max_horiz_err_m");
     let methods = insbench::results::summary::methods(&floor);
     assert!(methods.len() >= 2, "{methods:?}");
     // Raw data without errors navigates to the truth; the errors make it drift.

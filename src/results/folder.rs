@@ -303,17 +303,23 @@ pub(crate) fn discard(out: &Path) -> Result<()> {
     }
     stale.push(out.join("summary.md"));
     for p in stale {
-        let r = if p.is_dir() {
-            std::fs::remove_dir_all(&p)
-        } else {
-            std::fs::remove_file(&p)
-        };
-        match r {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(Error::io(&p, e)),
-            _ => {}
-        }
+        remove(&p)?;
     }
     Ok(())
+}
+
+/// Remove a file or a folder with all it holds; whether there was one.
+pub(crate) fn remove(p: &Path) -> Result<bool> {
+    let r = if p.is_dir() {
+        std::fs::remove_dir_all(p)
+    } else {
+        std::fs::remove_file(p)
+    };
+    match r {
+        Ok(()) => Ok(true),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
+        Err(e) => Err(Error::io(p, e)),
+    }
 }
 
 /// The report folder of a results folder (written by the report layer, removed here when
@@ -377,12 +383,7 @@ pub(crate) fn all_chunks_done(out: &Path, manifest: &Manifest) -> bool {
 /// Remove the report of `out`, which describes results that are about to change;
 /// whether there was one.
 pub(crate) fn remove_report(out: &Path) -> Result<bool> {
-    let dir = out.join(REPORT_DIR);
-    match std::fs::remove_dir_all(&dir) {
-        Ok(()) => Ok(true),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(false),
-        Err(e) => Err(Error::io(&dir, e)),
-    }
+    remove(&out.join(REPORT_DIR))
 }
 
 /// Extending the run count can change which runs the last (partial) chunk holds:
@@ -406,12 +407,7 @@ fn forget_changed_chunks(out: &Path, old: &Manifest, new: &Manifest) -> Result<(
             .into_iter()
             .chain(ResultTable::ALL.map(|t| chunk_file(out, j, t.name())))
         {
-            match std::fs::remove_file(&p) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(Error::io(&p, e));
-                }
-                _ => {}
-            }
+            remove(&p)?;
         }
     }
     Ok(())

@@ -10,7 +10,7 @@ use arrow_schema::Schema;
 
 use super::folder::{
     Manifest, SCENARIO_COPY, chunk_dir, chunk_file, chunk_marker, different_experiment,
-    existing_manifest, method_series_files, open_folder, read_manifest, remove_report,
+    existing_manifest, method_series_files, open_folder, read_manifest, remove, remove_report,
 };
 use super::schema::ResultTable;
 use super::{floor, summary};
@@ -391,17 +391,7 @@ impl Relayout {
             return Err(different_experiment(out, &old));
         }
         for p in [chunk_dir(out), out.join("manifest.toml")] {
-            let r = if p.is_dir() {
-                std::fs::remove_dir_all(&p)
-            } else {
-                std::fs::remove_file(&p)
-            };
-            match r {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    return Err(Error::io(&p, e));
-                }
-                _ => {}
-            }
+            remove(&p)?;
         }
         remove_report(out)?;
         open_folder(out, &manifest)?;

@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 
 use super::floor::FLOOR_DIR;
-use super::folder::SCENARIO_COPY;
+use super::folder::{SCENARIO_COPY, remove};
 use super::schema::ResultTable;
 use super::{RunOptions, summary};
 use crate::error::{Error, Result};
@@ -97,14 +97,11 @@ pub fn run(scenario_path: &Path, opts: &RunOptions, k: usize) -> Result<SeedsRep
 /// inside the folder, as a sweep's combination keeps its own, is written back).
 fn discard(out: &Path, scenario_path: &Path, text: &str) -> Result<()> {
     super::folder::discard(out)?;
-    let p = out.join(format!("{SEEDS_TABLE}.parquet"));
-    if p.exists() {
-        std::fs::remove_file(&p).map_err(|e| Error::io(&p, e))?;
-    }
+    remove(&out.join(format!("{SEEDS_TABLE}.parquet")))?;
     let entries = std::fs::read_dir(out).into_iter().flatten().flatten();
     for e in entries {
         if e.file_name().to_string_lossy().starts_with(SEED_PREFIX) && e.path().is_dir() {
-            std::fs::remove_dir_all(e.path()).map_err(|err| Error::io(e.path(), err))?;
+            remove(&e.path())?;
         }
     }
     if !scenario_path.exists() {
