@@ -306,11 +306,12 @@ fn simulate(scenario: &Path, out: &Path, csv: bool) -> Result<()> {
 }
 
 fn noise(scenario: &Path, runs: usize, out: &Path) -> Result<()> {
-    let s = Scenario::load(scenario)?;
-    let all = insbench::results::noise::noisy_table(&s, runs)?;
+    let text =
+        std::fs::read_to_string(scenario).map_err(|e| insbench::error::Error::read(scenario, e))?;
+    let s = Scenario::parse(&text, scenario)?;
     let p = out.join("noisy.parquet");
-    all.write_parquet(&p)?;
-    println!("wrote {} ({runs} runs, {} rows)", p.display(), all.n_rows());
+    let rows = insbench::results::noise::write_noisy(&s, &text, runs, &p)?;
+    println!("wrote {} ({runs} runs, {rows} rows)", p.display());
     Ok(())
 }
 

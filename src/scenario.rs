@@ -79,6 +79,12 @@ impl Scenario {
             message: describe_toml_error(text, &e),
         })?;
         s.source = path.to_path_buf();
+        let dir = path.parent().unwrap_or(Path::new(""));
+        for m in &mut s.methods {
+            if let Some(p) = m.path.as_mut().filter(|p| p.is_relative()) {
+                *p = dir.join(&*p);
+            }
+        }
         s.validate()?;
         Ok(s)
     }

@@ -7,6 +7,7 @@
 
 pub mod butterworth;
 pub mod compensate;
+pub mod external;
 pub mod fos;
 pub mod log;
 pub mod moving_average;
@@ -113,8 +114,12 @@ pub trait Denoiser: Send + Sync {
 pub struct MethodConfig {
     /// Label used in results (e.g. `FOS`, `WDN`, `NSY`); unique within a scenario.
     pub label: String,
-    /// Method kind: `raw`, `fos`, `wavelet`, `butterworth`, `moving_average`.
+    /// Method kind: `raw`, `fos`, `wavelet`, `butterworth`, `moving_average`, `external`.
     pub kind: String,
+    /// The file of an external method's de-noised samples (docs/external.md); the scenario
+    /// reader makes a relative path relative to the scenario file.
+    #[serde(default)]
+    pub path: Option<std::path::PathBuf>,
     /// Navigation compensation: `none` (default), `nav` (the INS's own state) or `reference` (truth-compensated).
     #[serde(default)]
     pub compensate: Compensate,
@@ -166,7 +171,15 @@ pub const METHODS: &[MethodKind] = &[
         about: "centred moving average",
         build: |p, c| Ok(Box::new(moving_average::MovingAverage::from_table(p, c)?)),
     },
+    MethodKind {
+        name: EXTERNAL,
+        about: "de-noised samples computed outside insbench, read from `path` (docs/external.md)",
+        build: external::build,
+    },
 ];
+
+/// The kind of a method computed outside insbench.
+pub const EXTERNAL: &str = "external";
 
 /// The registered kind called `name`.
 pub fn method_kind(name: &str) -> Option<&'static MethodKind> {
@@ -312,8 +325,22 @@ impl MethodConfig {
                 ));
             }
         }
-        self.segmentation
-            .validate(&format!("{context}: method `{}`", self.label))?;
+        let here = format!("{context}: method `{}`", self.label);
+        self.segmentation.validate(&here)?;
+        if self.kind == EXTERNAL {
+            external::check_entry(
+                &here,
+                self.path.as_deref(),
+                self.compensate,
+                &self.segmentation,
+            )?;
+        } else if self.path.is_some() {
+            return Err(Error::invalid(
+                &here,
+                "path",
+                format!("only a method of kind = \"{EXTERNAL}\" reads its samples from a file"),
+            ));
+        }
         if self.compensate == Compensate::Nav && self.segmentation.overlap_s > 0.0 {
             return Err(Error::invalid(
                 context,

@@ -20,6 +20,7 @@ use crate::motion;
 use crate::scenario::{OutageMode, Scenario};
 use crate::sensors::ErrorModel;
 use refwindow::RefSource;
+use std::sync::Arc;
 
 /// Rows per piece of a kept run's series as it is handed to the sink: one row group of
 /// an intermediate file, so a piece is built, encoded and dropped before the next.
@@ -42,6 +43,16 @@ pub struct Prepared {
     pub baseline: Option<usize>,
     /// Outage windows as epoch ranges `(k0, k1)`, k1 inclusive.
     pub outages: Vec<(usize, usize)>,
+    /// Per method, where an external method's samples come from (see
+    /// [`Prepared::set_external`]); `None` for the built-in ones.
+    pub external: Vec<Option<Arc<dyn ExternalSamples>>>,
+}
+
+/// De-noised samples of one method computed outside insbench, run by run
+/// (docs/external.md): the files behind them are the caller's, as `experiment` knows none.
+pub trait ExternalSamples: Send + Sync {
+    /// Run `run`'s six channels in [`crate::axis::Axis::ALL`] order, one value per IMU sample.
+    fn samples(&self, run: u64) -> Result<[Vec<f64>; 6]>;
 }
 
 /// The reference of `scenario` flown with `motion`. A compensated method de-noises the
@@ -59,6 +70,13 @@ fn reference_source(scenario: &Scenario, motion: &motion::MotionConfig) -> Resul
         _ => Vec::new(),
     };
     RefSource::new(generator, hold, &fixes)
+}
+
+/// The manoeuvres run `run` flies: its own draw when the scenario draws a trajectory per
+/// run, else run 0's.
+pub fn run_motion(scenario: &Scenario, run: u64) -> std::borrow::Cow<'_, motion::MotionConfig> {
+    let per_run = scenario.motion.random.as_ref().is_some_and(|r| r.per_run);
+    motion::motion_for(&scenario.flight(), if per_run { run } else { 0 })
 }
 
 impl Prepared {
@@ -104,7 +122,9 @@ impl Prepared {
             })
             .collect();
         let earth = scenario.earth();
+        let external = methods.iter().map(|_| None).collect();
         Ok(Prepared {
+            external,
             earth,
             scenario,
             reference,
@@ -113,6 +133,15 @@ impl Prepared {
             baseline,
             outages,
         })
+    }
+
+    /// Give the external method labelled `label` its samples.
+    pub fn set_external(&mut self, label: &str, source: Arc<dyn ExternalSamples>) -> Result<()> {
+        let mi = (self.methods.iter())
+            .position(|m| m.label == label && m.kind == crate::denoise::EXTERNAL)
+            .ok_or_else(|| Error::Input(format!("no external method is labelled `{label}`")))?;
+        self.external[mi] = Some(source);
+        Ok(())
     }
 
     /// The sampling interval, s.
@@ -130,7 +159,7 @@ impl Prepared {
     fn own_reference(&self, run: u64) -> Result<Option<RefSource>> {
         match &self.scenario.motion.random {
             Some(r) if r.per_run && run != 0 => {
-                let motion = motion::motion_for(&self.scenario.flight(), run);
+                let motion = run_motion(&self.scenario, run);
                 Ok(Some(reference_source(&self.scenario, &motion)?))
             }
             _ => Ok(None),

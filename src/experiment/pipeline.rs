@@ -32,6 +32,8 @@ struct RunCtx<'a> {
     fs_hz: f64,
     inputs: Option<kf::AidedRun<'a>>,
     keep: bool,
+    /// The run's index.
+    run: u64,
     /// The methods and their segments on the pool's threads.
     side_by_side: bool,
 }
@@ -157,12 +159,15 @@ struct MethodStream<'a> {
     state: State<'a>,
     /// The kept series when no sink takes them.
     kept: Option<Series>,
+    /// An external method's samples of this run, which it takes in place of the noise.
+    input: Option<[Vec<f64>; 6]>,
 }
 
 impl<'a> MethodStream<'a> {
     /// Method `mi` at the start of the run (`r` holds epoch 0).
-    fn new(c: &'a RunCtx<'a>, mi: usize, sinks: bool, r: &RefView) -> Self {
+    fn new(c: &'a RunCtx<'a>, mi: usize, sinks: bool, r: &RefView) -> Result<Self> {
         let m = &c.p.methods[mi];
+        let input = external_input(c, mi)?;
         let state = match m.compensate {
             Compensate::None => State::Pieces {
                 pieces: Pieces::new(m, c.n, c.fs_hz),
@@ -172,11 +177,12 @@ impl<'a> MethodStream<'a> {
             },
             _ => State::Whole,
         };
-        MethodStream {
+        Ok(MethodStream {
             mi,
             state,
             kept: (c.keep && !sinks).then(|| Series::empty(c.fs_hz)),
-        }
+            input,
+        })
     }
 
     /// One past the last sample the next piece needs (`None` when finished).
@@ -216,6 +222,11 @@ impl<'a> MethodStream<'a> {
         let kept = &mut self.kept;
         let mut to_out = |part: SeriesPart<'_>| to_sink(sink, kept, mi, part);
         let mut out: Option<&mut PartOut> = if c.keep { Some(&mut to_out) } else { None };
+        let input = self.input.as_ref();
+        let slice = |a: usize, b: usize| match input {
+            Some(x) => std::array::from_fn(|i| &x[i][a..b]),
+            None => win.slice(a, b),
+        };
         let State::Pieces {
             pieces,
             nav,
@@ -228,7 +239,7 @@ impl<'a> MethodStream<'a> {
         // The pieces the noise allows, made (on the pool's threads when side by side)
         // and then taken in order; the first error in order is the one returned.
         let ready = pieces.ready(win.hi());
-        let make = |&(a, b): &(usize, usize)| pieces.compute(m, (a, b), win.slice(a, b));
+        let make = |&(a, b): &(usize, usize)| pieces.compute(m, (a, b), slice(a, b));
         let made: Vec<Result<Piece>> = if c.side_by_side {
             ready.par_iter().map(make).collect()
         } else {
@@ -290,6 +301,29 @@ impl<'a> MethodStream<'a> {
             _ => unreachable!("the run loop ends when every method is done"),
         }
     }
+}
+
+/// Method `mi`'s samples of the run when it is external (`None` for a built-in one).
+fn external_input(c: &RunCtx, mi: usize) -> Result<Option<[Vec<f64>; 6]>> {
+    let (p, run) = (c.p, c.run);
+    if p.methods[mi].kind != crate::denoise::EXTERNAL {
+        return Ok(None);
+    }
+    let label = &p.methods[mi].label;
+    let source = p.external[mi].as_ref().ok_or_else(|| {
+        crate::error::Error::Input(format!(
+            "method `{label}`: an external method's samples are read from its `path` by `insbench run`"
+        ))
+    })?;
+    let x = source.samples(run)?;
+    if let Some(bad) = x.iter().find(|a| a.len() != c.n) {
+        return Err(crate::error::Error::Input(format!(
+            "method `{label}`, run {run}: {} samples, the run has {}",
+            bad.len(),
+            c.n
+        )));
+    }
+    Ok(Some(x))
 }
 
 /// Hand a piece of method `mi`'s series to the sink, or keep it when there is none.
@@ -416,6 +450,7 @@ pub(super) fn run(
             run,
         }),
         keep: p.keeps_series(run),
+        run,
         side_by_side: within == Within::SideBySide,
     };
     let mut refs = source.window()?;
@@ -424,7 +459,7 @@ pub(super) fn run(
     let sinks = sink.is_some();
     let mut methods: Vec<MethodStream> = (0..p.methods.len())
         .map(|mi| MethodStream::new(&c, mi, sinks, &refs.view()))
-        .collect();
+        .collect::<Result<_>>()?;
     loop {
         let r = refs.view();
         advance_all(&c, &mut methods, &mut win, &r, sink)?;

@@ -6,12 +6,13 @@
 
 use std::fs::File;
 use std::io::BufWriter;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use arrow_array::{
-    Array, ArrayRef, BooleanArray, Float32Array, Float64Array, Int32Array, Int64Array, RecordBatch,
-    StringArray, UInt32Array, UInt64Array,
+    Array, ArrayRef, BooleanArray, Float32Array, Float64Array, Int32Array, Int64Array,
+    LargeStringArray, RecordBatch, StringArray, StringViewArray, UInt32Array, UInt64Array,
 };
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -102,6 +103,17 @@ impl Column {
             ));
         }
         if let Some(x) = any.downcast_ref::<StringArray>() {
+            return Some(Column::Str(
+                x.iter().map(|v| v.unwrap_or("").to_string()).collect(),
+            ));
+        }
+        // Polars and newer pyarrow write text as large or view strings.
+        if let Some(x) = any.downcast_ref::<LargeStringArray>() {
+            return Some(Column::Str(
+                x.iter().map(|v| v.unwrap_or("").to_string()).collect(),
+            ));
+        }
+        if let Some(x) = any.downcast_ref::<StringViewArray>() {
             return Some(Column::Str(
                 x.iter().map(|v| v.unwrap_or("").to_string()).collect(),
             ));
@@ -434,6 +446,47 @@ pub fn parquet_key_values(path: &Path) -> Result<Vec<(String, String)>> {
         .flatten()
         .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
         .collect())
+}
+
+/// Rows `rows` of the named columns of a Parquet file, in that order (only those
+/// rows' pages are decoded, so one run of a large file is read without the rest).
+pub fn read_parquet_rows(path: &Path, columns: &[&str], rows: Range<usize>) -> Result<Table> {
+    use parquet::arrow::ProjectionMask;
+    use parquet::arrow::arrow_reader::{RowSelection, RowSelector};
+    let builder = reader_builder(path)?;
+    let schema = builder.schema().clone();
+    let mask = ProjectionMask::columns(builder.parquet_schema(), columns.iter().copied());
+    let selection = RowSelection::from(vec![
+        RowSelector::skip(rows.start),
+        RowSelector::select(rows.len()),
+    ]);
+    let reader = builder
+        .with_projection(mask)
+        .with_row_selection(selection)
+        .with_batch_size(65_536)
+        .build()
+        .map_err(|e| unreadable(path, e))?;
+    let mut read = Table::new();
+    for batch in reader {
+        read.append(&Table::from_record_batch(
+            &batch.map_err(|e| unreadable(path, e))?,
+        )?)?;
+    }
+    // The projection keeps the file's column order; give the caller's.
+    let mut out = Table::new();
+    for name in columns {
+        let col = read.column(name).ok_or_else(|| Error::Data {
+            file: path.to_path_buf(),
+            message: format!("no column `{name}` (columns: {})", field_names(&schema)),
+        })?;
+        out.push(*name, col.clone());
+    }
+    Ok(out)
+}
+
+fn field_names(schema: &Schema) -> String {
+    let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+    names.join(", ")
 }
 
 /// Iterate the record batches of a Parquet file.

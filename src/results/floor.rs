@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use super::folder::{Manifest, SCENARIO_COPY, Shard, read_manifest};
 use super::schema::ResultTable;
+use crate::denoise::EXTERNAL;
 use crate::error::{Error, Result};
 use crate::io::Table;
 use crate::io::atomic::write_string;
@@ -48,6 +49,10 @@ fn floor_text(out: &Path, manifest: &Manifest) -> Result<Option<String>> {
             )),
         }
     };
+    // An external method's samples were made from the noisy runs: it has no floor.
+    if let Some(toml::Value::Array(methods)) = t.get_mut("method") {
+        methods.retain(|m| m.get("kind").and_then(toml::Value::as_str) != Some(EXTERNAL));
+    }
     let mut imu = table(&mut t, "imu")?;
     imu.insert("errors".into(), ErrorSources::None.name().into());
     t.insert("imu".into(), imu.into());

@@ -3,6 +3,7 @@
 //! the summary's numbers and the sweep. Uses the experiment and never the reverse.
 
 pub mod chunks;
+pub mod external;
 pub mod floor;
 pub mod folder;
 pub mod merge;
@@ -124,9 +125,15 @@ pub fn run(scenario_path: &Path, opts: &RunOptions) -> Result<RunReport> {
         scenario,
         out,
     } = load(scenario_path, opts)?;
-    let manifest = Manifest::of(&scenario, &text, scenario_path, opts.shard)?;
+    let mut manifest = Manifest::of(&scenario, &text, scenario_path, opts.shard)?;
     let seed = scenario.seed;
-    let prepared = Prepared::new(scenario)?;
+    let mut prepared = Prepared::new(scenario)?;
+    let files = external::attach(&mut prepared, &text)?;
+    if !files.is_empty() {
+        // Another file under the same path is another experiment.
+        let all = format!("{} {}", manifest.fingerprint, files.join(" "));
+        manifest.fingerprint = format!("{:016x}", folder::fnv1a(all.as_bytes()));
+    }
     if opts.fresh {
         folder::discard(&out)?;
     }
