@@ -267,6 +267,45 @@ fn simulate(py: Python<'_>, scenario: PathBuf, out_file: PathBuf) -> PyResult<us
     })
 }
 
+/// The noisy IMU of the first `runs` runs (`insbench noise`), written to `out_file`, each
+/// row stamped with its run's fingerprint; the number of rows.
+#[pyfunction]
+#[pyo3(signature = (scenario, out_file, runs, seed=None))]
+fn noise(
+    py: Python<'_>,
+    scenario: PathBuf,
+    out_file: PathBuf,
+    runs: usize,
+    seed: Option<u64>,
+) -> PyResult<usize> {
+    compute(py, "", move || {
+        let text = std::fs::read_to_string(&scenario).map_err(|e| Error::read(&scenario, e))?;
+        let mut s = Scenario::parse(&text, &scenario)?;
+        if let Some(seed) = seed {
+            s.seed = seed;
+        }
+        Ok(crate::results::noise::write_noisy(
+            &s, &text, runs, &out_file,
+        )?)
+    })
+}
+
+/// What a caller of the engine needs of a scenario before running it: name, run count,
+/// seed, sample rate and samples per run.
+#[pyfunction]
+fn scenario_info<'py>(py: Python<'py>, scenario: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    let s = compute(py, "", move || Ok(Scenario::load(&scenario)?))?;
+    let d = PyDict::new(py);
+    d.set_item("name", &s.name)?;
+    d.set_item("runs", s.evaluation.runs)?;
+    d.set_item("seed", s.seed)?;
+    d.set_item("sample_rate_hz", s.sample_rate_hz)?;
+    d.set_item("n_samples", s.n_samples())?;
+    let labels: Vec<&str> = s.methods.iter().map(|m| m.label.as_str()).collect();
+    d.set_item("methods", labels)?;
+    Ok(d)
+}
+
 /// The extension module `insbench._insbench`.
 #[pymodule]
 fn _insbench(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -275,6 +314,8 @@ fn _insbench(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(denoise_signal, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(noise, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_info, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

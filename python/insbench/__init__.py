@@ -11,9 +11,9 @@ import tempfile
 
 import numpy as np
 
-from . import _insbench
+from . import _external, _insbench
 
-__all__ = ["fos", "wden", "denoise", "run", "simulate"]
+__all__ = ["fos", "wden", "denoise", "run", "simulate", "noise", "benchmark"]
 __version__ = _insbench.__version__
 
 _TABLES = ("runs", "summary", "outages")
@@ -79,3 +79,41 @@ def simulate(scenario_path):
         path = os.path.join(tmp, "reference.parquet")
         _insbench.simulate(os.fspath(scenario_path), path)
         return _read(path)
+
+
+def noise(scenario_path, runs=1, seed=None, table=False):
+    """The noisy IMU of the first ``runs`` runs (``insbench noise``).
+
+    Returns ``{"imu": ndarray[runs, n, 6], "t_s": ndarray[n], "fingerprint": [str per run],
+    "fs": Hz}`` (channels in SI, the order of ``CHANNELS``), or with ``table=True`` the
+    ``pyarrow.Table`` of ``noisy.parquet`` (one row per sample, for large data).
+    """
+    with tempfile.TemporaryDirectory(prefix="insbench-") as tmp:
+        t = _external.noise_table(scenario_path, runs, seed, os.path.join(tmp, "noisy.parquet"))
+    if table:
+        return t
+    info = _insbench.scenario_info(os.fspath(scenario_path))
+    n = info["n_samples"]
+    parts = [_external.run_arrays(t, r, n) for r in range(runs)]
+    return {
+        "imu": np.stack([p[0] for p in parts]),
+        "t_s": parts[0][2].to_numpy() if parts else np.empty(0),
+        "fingerprint": [p[1][0].as_py() for p in parts],
+        "fs": info["sample_rate_hz"],
+    }
+
+
+CHANNELS = _external.CHANNELS
+
+
+def benchmark(scenario_path, methods, runs=None, seed=None, jobs=None):
+    """Score Python de-noisers paired with the scenario's own methods on the same runs.
+
+    ``methods`` maps a label to ``fn(noisy: ndarray[n, 6], fs) -> ndarray[n, 6]``
+    (channels in SI, the order of ``CHANNELS``), called once per run, or to
+    ``{"fn": fn, "segment_s": s}``, called once per consecutive ``s``-second segment (the
+    last takes what remains). Each becomes a ``kind = "external"`` method of a copy of
+    the scenario, run by the engine. Returns the tables of :func:`run`. An exception, a
+    wrong shape or a non-finite value from ``fn`` raises ``ValueError`` naming the run.
+    """
+    return _external.benchmark(scenario_path, methods, runs, seed, jobs, run)

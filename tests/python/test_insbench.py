@@ -317,3 +317,59 @@ def test_bad_scenario_raises_value_error_with_the_cli_message(cli, tmp_path):
     assert want.endswith(str(e.value))
     with pytest.raises(OSError):
         insbench.simulate(tmp_path / "missing.toml")
+
+
+def metric_bits(runs, method):
+    """Every numeric cell of ``method``'s rows of a runs table, as bits, in run order."""
+    rows = [r for r in runs.to_pylist() if r["method"] == method]
+    rows.sort(key=lambda r: r["run"])
+    return [{k: v for k, v in r.items() if isinstance(v, float) and k != "method"} for r in rows]
+
+
+def test_noise_equals_cli_and_has_one_fingerprint_per_run(cli, scenario, tmp_path):
+    subprocess.run([cli, "noise", scenario, "--runs", "2", "--out", tmp_path], check=True, capture_output=True)
+    t = insbench.noise(scenario, runs=2, table=True)
+    assert t.equals(pq.read_table(tmp_path / "noisy.parquet"))
+    d = insbench.noise(scenario, runs=2)
+    assert d["imu"].shape == (2, 1000, 6) and d["fs"] == 50.0
+    assert len(set(d["fingerprint"])) == 2
+    assert_same_bits(d["imu"][1][:, 3], t.column("acc_x_mps2").to_numpy()[1000:])
+
+
+def test_benchmark_of_the_identity_is_nsy_bit_for_bit(scenario):
+    tables = insbench.benchmark(scenario, {"MINE": lambda y, fs: y}, runs=2)
+    runs = tables["runs"]
+    assert set(runs.column("method").to_pylist()) == {"NSY", "FOS", "WDN", "MINE"}
+    nsy, mine = metric_bits(runs, "NSY"), metric_bits(runs, "MINE")
+    assert len(nsy) == 2 and len(nsy[0]) > 10
+    assert [{k: bits(np.array([v])) for k, v in r.items()} for r in nsy] == \
+           [{k: bits(np.array([v])) for k, v in r.items()} for r in mine]
+    # Per segment, the identity is still the identity.
+    seg = insbench.benchmark(scenario, {"MINE": {"fn": lambda y, fs: y, "segment_s": 7.0}}, runs=2)["runs"]
+    assert metric_bits(seg, "MINE") == metric_bits(runs, "MINE")
+
+
+def test_benchmark_of_a_smoother_changes_the_errors(scenario):
+    def smooth(y, fs):
+        k = np.ones(5) / 5
+        return np.column_stack([np.convolve(y[:, c], k, mode="same") for c in range(6)])
+
+    runs = insbench.benchmark(scenario, {"MA5": smooth}, runs=2)["runs"]
+    assert metric_bits(runs, "MA5") != metric_bits(runs, "NSY")
+
+
+def test_benchmark_names_the_run_of_a_failing_function(scenario):
+    def fails_on_run_1(y, fs, calls=[]):
+        calls.append(1)
+        if len(calls) == 2:
+            raise RuntimeError("boom")
+        return y
+
+    with pytest.raises(ValueError, match=r"method MINE, run 1: the function raised RuntimeError: boom"):
+        insbench.benchmark(scenario, {"MINE": fails_on_run_1}, runs=2)
+    with pytest.raises(ValueError, match=r"method MINE, run 0: the function returned shape \(1000, 5\), expected \(1000, 6\)"):
+        insbench.benchmark(scenario, {"MINE": lambda y, fs: y[:, :5]}, runs=2)
+    with pytest.raises(ValueError, match=r"run 0: the function returned nan at sample 0, column gyro_x_radps"):
+        insbench.benchmark(scenario, {"MINE": lambda y, fs: y * np.nan}, runs=2)
+    with pytest.raises(ValueError, match=r"already has a method of that label"):
+        insbench.benchmark(scenario, {"FOS": lambda y, fs: y}, runs=2)
