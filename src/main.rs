@@ -31,7 +31,10 @@ enum Command {
         #[arg(long)]
         csv: bool,
     },
-    /// Write the noisy IMU of the first N Monte Carlo runs for inspection.
+    /// Training data for learned de-noisers: noisy and error-free IMU, trajectory and
+    /// error draws per run, split into train/validation/test by seed (docs/dataset.md).
+    Dataset(DatasetArgs),
+    /// Write the noisy IMU of the first N Monte Carlo runs, stamped for external methods.
     Noise {
         /// Scenario TOML file.
         scenario: PathBuf,
@@ -193,6 +196,7 @@ fn dispatch(cmd: Command) -> Result<()> {
     match cmd {
         Command::Evaluate(a) => evaluate(&a),
         Command::Simulate { scenario, out, csv } => simulate(&scenario, &out, csv),
+        Command::Dataset(a) => dataset(&a),
         Command::Noise {
             scenario,
             runs,
@@ -302,6 +306,63 @@ fn simulate(scenario: &Path, out: &Path, csv: bool) -> Result<()> {
         t.write_csv(&p)?;
         println!("wrote {}", p.display());
     }
+    Ok(())
+}
+
+/// `insbench dataset`'s arguments.
+#[derive(clap::Args)]
+struct DatasetArgs {
+    /// Scenario TOML file (a random-trajectory one gives a trajectory per run).
+    scenario: PathBuf,
+    /// Runs per variant, over the three splits.
+    #[arg(long, default_value_t = 10)]
+    runs: usize,
+    /// Output folder (must not exist, or be empty).
+    #[arg(long)]
+    out: PathBuf,
+    /// Fractions of the runs in train, validation and test.
+    #[arg(long, default_value = "0.8,0.1,0.1")]
+    split: String,
+    /// A scenario key and its values, KEY=V1,V2,… (repeat for a grid of variants).
+    #[arg(long)]
+    vary: Vec<String>,
+    /// Rows per Parquet part at most (parts hold whole runs).
+    #[arg(long, default_value_t = 1_000_000)]
+    rows_per_file: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+}
+
+fn dataset(a: &DatasetArgs) -> Result<()> {
+    use insbench::results::dataset::{DatasetOptions, parse_split, parse_vary};
+    let opts = DatasetOptions {
+        runs: a.runs,
+        splits: parse_split(&a.split)?,
+        vary: a
+            .vary
+            .iter()
+            .map(|v| parse_vary(v))
+            .collect::<Result<_, _>>()?,
+        rows_per_file: a.rows_per_file,
+        jobs: a.jobs,
+    };
+    let t0 = std::time::Instant::now();
+    let rep = insbench::results::dataset::dataset(&a.scenario, &a.out, &opts)?;
+    let secs = t0.elapsed().as_secs_f64();
+    for p in &rep.parts {
+        let setting = if p.setting.is_empty() { "" } else { &p.setting };
+        println!(
+            "{:<10} v{} seed {:>6} {:>5} runs  {}",
+            p.split, p.variant, p.seed, p.runs, setting
+        );
+    }
+    println!(
+        "wrote {} ({} IMU samples in {secs:.2} s, {:.2} M samples/s)",
+        rep.out.display(),
+        rep.samples,
+        rep.samples as f64 / secs / 1e6
+    );
     Ok(())
 }
 

@@ -290,6 +290,47 @@ fn noise(
     })
 }
 
+/// A dataset (`insbench dataset`) written to `out`; its parts as dicts (split, variant,
+/// setting, seed, runs, folder). `vary` maps dotted scenario keys to lists of values.
+#[pyfunction]
+#[pyo3(signature = (scenario, out, runs, split, vary, rows_per_file, jobs=None))]
+#[allow(clippy::too_many_arguments)]
+fn dataset<'py>(
+    py: Python<'py>,
+    scenario: PathBuf,
+    out: PathBuf,
+    runs: usize,
+    split: [f64; 3],
+    vary: &Bound<'py, PyDict>,
+    rows_per_file: usize,
+    jobs: Option<usize>,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let mut axes = Vec::new();
+    for (k, v) in vary.iter() {
+        let key: String = k.extract()?;
+        let values = match to_toml(&v, &key)? {
+            Some(toml::Value::Array(a)) => a,
+            _ => return Err(PyValueError::new_err(format!("vary `{key}`: expected a list of values"))),
+        };
+        axes.push((key, values));
+    }
+    let opts = crate::results::dataset::DatasetOptions { runs, splits: split, vary: axes, rows_per_file, jobs };
+    let rep = compute(py, "", move || Ok(crate::results::dataset::dataset(&scenario, &out, &opts)?))?;
+    rep.parts
+        .iter()
+        .map(|p| {
+            let d = PyDict::new(py);
+            d.set_item("split", p.split)?;
+            d.set_item("variant", p.variant)?;
+            d.set_item("setting", &p.setting)?;
+            d.set_item("seed", p.seed)?;
+            d.set_item("runs", p.runs)?;
+            d.set_item("folder", p.dir.display().to_string())?;
+            Ok(d)
+        })
+        .collect()
+}
+
 /// What a caller of the engine needs of a scenario before running it: name, run count,
 /// seed, sample rate and samples per run.
 #[pyfunction]
@@ -315,6 +356,7 @@ fn _insbench(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(noise, m)?)?;
+    m.add_function(wrap_pyfunction!(dataset, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_info, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import _external, _insbench
 
-__all__ = ["fos", "wden", "denoise", "run", "simulate", "noise", "benchmark"]
+__all__ = ["fos", "wden", "denoise", "run", "simulate", "noise", "benchmark", "dataset"]
 __version__ = _insbench.__version__
 
 _TABLES = ("runs", "summary", "outages")
@@ -117,3 +117,45 @@ def benchmark(scenario_path, methods, runs=None, seed=None, jobs=None):
     wrong shape or a non-finite value from ``fn`` raises ``ValueError`` naming the run.
     """
     return _external.benchmark(scenario_path, methods, runs, seed, jobs, run)
+
+
+def dataset(scenario_path, runs=10, out=None, split=(0.8, 0.1, 0.1), vary=None, rows_per_file=1_000_000, jobs=None):
+    """Training data for learned de-noisers (``insbench dataset``, docs/dataset.md).
+
+    ``vary`` maps dotted scenario keys to lists of values (every combination is a
+    variant, e.g. ``{"imu.profile": ["tg6000", "crossbow"]}``). Returns
+    ``{"train", "validation", "test"}``, each ``{"imu": pyarrow.Table, "errors":
+    pyarrow.Table, "parts": [dict]}`` over its variants (a ``variant`` column tells them
+    apart); a part's ``folder`` holds its ``scenario.toml``, to score a de-noised copy
+    of its ``imu/`` as ``kind = "external"``. With ``out=None`` the files go to a
+    temporary folder that is removed (the tables are read first); with ``out`` they stay.
+    """
+    def read(folder):
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        parts = sorted(os.listdir(folder))
+        tables = [pq.read_table(os.path.join(folder, p), memory_map=False) for p in parts if p.endswith(".parquet")]
+        return pa.concat_tables(tables)
+
+    def collect(d):
+        import pyarrow as pa
+
+        parts = _insbench.dataset(os.fspath(scenario_path), os.fspath(d), int(runs), [float(x) for x in split],
+                                  dict(vary or {}), int(rows_per_file), jobs)
+        out_ = {}
+        for name in ("train", "validation", "test"):
+            mine = [p for p in parts if p["split"] == name]
+            if not mine:
+                continue
+            imu = pa.concat_tables([read(os.path.join(p["folder"], "imu")) for p in mine])
+            errors = pa.concat_tables([
+                _read(os.path.join(p["folder"], "errors.parquet")).append_column(
+                    "variant", pa.array([p["variant"]] * p["runs"] * 6)) for p in mine])
+            out_[name] = {"imu": imu, "errors": errors, "parts": mine}
+        return out_
+
+    if out is not None:
+        return collect(out)
+    with tempfile.TemporaryDirectory(prefix="insbench-") as tmp:
+        return collect(os.path.join(tmp, "dataset"))

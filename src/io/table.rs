@@ -554,6 +554,16 @@ impl TableWriter {
         Self::with_properties(path, schema, metadata, false, INTERMEDIATE_ROW_GROUP_ROWS)
     }
 
+    /// [`TableWriter::create`] without dictionary encoding, for files of measured floats
+    /// (nearly all distinct, so a dictionary is a hash per value given up anyway).
+    pub fn create_plain(
+        path: &Path,
+        schema: SchemaRef,
+        metadata: &[(String, String)],
+    ) -> Result<Self> {
+        Self::with_properties(path, schema, metadata, false, ROW_GROUP_ROWS)
+    }
+
     fn with_properties(
         path: &Path,
         schema: SchemaRef,

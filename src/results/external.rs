@@ -2,9 +2,10 @@
 //! noise fingerprints that tie each run of such a file to the noise it was made from
 //! (docs/external.md).
 //!
-//! A file is checked whole before anything is written: its columns and units, every run
-//! of the experiment once and in order, each run's length, time column and fingerprint,
-//! and every value finite. The engine then reads one run's rows at a time.
+//! A file (or a folder of Parquet parts, in name order, each holding whole runs) is
+//! checked whole before anything is written: its columns and units, every run of the
+//! experiment once and in order, each run's length, time column and fingerprint, and
+//! every value finite. The engine then reads one run's rows at a time.
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -90,10 +91,11 @@ impl Expected {
 /// A checked external file: where each run's rows start.
 #[derive(Debug, Clone)]
 pub struct ExternalFile {
-    path: PathBuf,
+    files: Vec<PathBuf>,
     label: String,
     n: usize,
-    starts: Vec<usize>,
+    /// Per run: its file and its first row there.
+    starts: Vec<(usize, usize)>,
     /// FNV-1a of the file's bytes: a results folder's fingerprint includes it, so a
     /// rewritten file is never resumed as the old one.
     pub hash: String,
@@ -103,29 +105,36 @@ impl ExternalFile {
     /// Check the file of external method `label` against `expected` (exit 2 on any fault,
     /// naming the run, row and column).
     pub fn open(path: &Path, label: &str, expected: &Expected) -> Result<ExternalFile> {
-        let mut scan = Scan::new(path, label, expected)?;
-        for batch in read_parquet_batches(path)? {
-            let t = Table::from_record_batch(&batch?).map_err(|e| scan.fault(&e.to_string()))?;
-            scan.batch(&t)?;
+        let files = files_of(path)?;
+        let mut scan = Scan::new(label, expected);
+        let mut hashes = Vec::new();
+        for (i, f) in files.iter().enumerate() {
+            scan.next_file(f, i)?;
+            for batch in read_parquet_batches(f)? {
+                let t =
+                    Table::from_record_batch(&batch?).map_err(|e| scan.fault(&e.to_string()))?;
+                scan.batch(&t)?;
+            }
+            hashes.push(file_hash(f)?);
         }
         let starts = scan.finish()?;
         Ok(ExternalFile {
-            path: path.to_path_buf(),
+            files,
             label: label.to_string(),
             n: expected.n,
             starts,
-            hash: file_hash(path)?,
+            hash: hashes.join("+"),
         })
     }
 }
 
 impl ExternalSamples for ExternalFile {
     fn samples(&self, run: u64) -> Result<[Vec<f64>; 6]> {
-        let start = *self.starts.get(run as usize).ok_or_else(|| {
+        let (file, start) = *self.starts.get(run as usize).ok_or_else(|| {
             Error::Input(format!("method `{}`: no run {run} in its file", self.label))
         })?;
         let names = Axis::ALL.map(Axis::column);
-        let t = read_parquet_rows(&self.path, &names, start..start + self.n)?;
+        let t = read_parquet_rows(&self.files[file], &names, start..start + self.n)?;
         let mut out: [Vec<f64>; 6] = Default::default();
         for (o, name) in out.iter_mut().zip(names) {
             *o = f64_cells(&t, name)
@@ -141,6 +150,27 @@ fn f64_cells(t: &Table, name: &str) -> Option<Vec<f64>> {
         Column::F64(v) => v.iter().copied().collect(),
         _ => None,
     }
+}
+
+/// The Parquet files a `path` names: itself, or a folder's `*.parquet` in name order
+/// (a dataset split's `imu/` parts, or a de-noised copy of them).
+fn files_of(path: &Path) -> Result<Vec<PathBuf>> {
+    if !path.is_dir() {
+        return Ok(vec![path.to_path_buf()]);
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+        .map_err(|e| Error::read(path, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "parquet"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::Data {
+            file: path.to_path_buf(),
+            message: "a folder without any .parquet file".into(),
+        });
+    }
+    Ok(files)
 }
 
 /// FNV-1a of a file's bytes, read in blocks.
@@ -163,38 +193,50 @@ fn file_hash(path: &Path) -> Result<String> {
 
 /// The check of one file, row by row across its batches.
 struct Scan<'a> {
-    path: &'a Path,
+    /// The file being read, and its index.
+    path: PathBuf,
+    file: usize,
     label: &'a str,
     exp: &'a Expected,
-    /// Rows seen before the current batch.
+    /// Rows of the current file seen before the current batch.
     row: usize,
-    /// The run being read and its samples so far.
+    /// The last run met, whether its rows may go on, and its samples so far.
     run: Option<u64>,
+    open: bool,
     count: usize,
     /// Sum of the accelerometer norm over the run (the unit check).
     acc_norm: f64,
-    starts: Vec<usize>,
+    starts: Vec<(usize, usize)>,
 }
 
 impl<'a> Scan<'a> {
-    fn new(path: &'a Path, label: &'a str, exp: &'a Expected) -> Result<Scan<'a>> {
-        let scan = Scan {
-            path,
+    fn new(label: &'a str, exp: &'a Expected) -> Scan<'a> {
+        Scan {
+            path: PathBuf::new(),
+            file: 0,
             label,
             exp,
             row: 0,
             run: None,
+            open: false,
             count: 0,
             acc_norm: 0.0,
             starts: Vec::new(),
-        };
-        scan.check_units(&parquet_key_values(path)?)?;
-        Ok(scan)
+        }
+    }
+
+    /// Start file `index` of the method's files (a run may not continue across files).
+    fn next_file(&mut self, path: &Path, index: usize) -> Result<()> {
+        self.end_run()?;
+        self.path = path.to_path_buf();
+        self.file = index;
+        self.row = 0;
+        self.check_units(&parquet_key_values(path)?)
     }
 
     fn fault(&self, message: &str) -> Error {
         Error::Data {
-            file: self.path.to_path_buf(),
+            file: self.path.clone(),
             message: format!("external method `{}`: {message}", self.label),
         }
     }
@@ -309,7 +351,7 @@ impl<'a> Scan<'a> {
 
     /// Row `row` has run `run`: the end of the previous run's rows when it is new.
     fn row_starts(&mut self, run: i64, row: usize) -> Result<()> {
-        if self.run == Some(run as u64) && run >= 0 {
+        if self.open && self.run == Some(run as u64) && run >= 0 {
             if self.count == self.exp.n {
                 return Err(self.fault(&format!(
                     "run {run} has more than the run's {} samples (at row {row})",
@@ -333,15 +375,17 @@ impl<'a> Scan<'a> {
             )));
         }
         self.run = Some(run as u64);
-        self.starts.push(row);
+        self.open = true;
+        self.starts.push((self.file, row));
         Ok(())
     }
 
     /// Check the run just read: its length and its accelerometer unit.
     fn end_run(&mut self) -> Result<()> {
-        let Some(run) = self.run else {
+        let Some(run) = self.run.filter(|_| self.open) else {
             return Ok(());
         };
+        self.open = false;
         if self.count != self.exp.n {
             return Err(self.fault(&format!(
                 "run {run} has {} samples; the scenario's runs have {}",
@@ -361,7 +405,7 @@ impl<'a> Scan<'a> {
     }
 
     /// Every run of the experiment seen.
-    fn finish(mut self) -> Result<Vec<usize>> {
+    fn finish(mut self) -> Result<Vec<(usize, usize)>> {
         self.end_run()?;
         let runs = self.exp.fingerprints.len();
         if self.starts.len() < runs {

@@ -3,6 +3,7 @@
 //! the summary's numbers and the sweep. Uses the experiment and never the reverse.
 
 pub mod chunks;
+pub mod dataset;
 pub mod external;
 pub mod floor;
 pub mod folder;

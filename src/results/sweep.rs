@@ -92,7 +92,13 @@ fn product<'a>(axes: &[&'a Vary]) -> Vec<Vec<(&'a Vary, &'a toml::Value)>> {
     out
 }
 
-fn set_path(table: &mut toml::Table, path: &str, value: toml::Value, ctx: &str) -> Result<()> {
+/// Set the dotted key `path` of a scenario table to `value` (tables made on the way).
+pub(crate) fn set_path(
+    table: &mut toml::Table,
+    path: &str,
+    value: toml::Value,
+    ctx: &str,
+) -> Result<()> {
     let mut parts: Vec<&str> = path.split('.').collect();
     let last = parts.pop().expect("split yields one part");
     let mut t = table;

@@ -127,7 +127,25 @@ impl AxisNoise {
     }
 }
 
+/// The per-run draws of one axis's errors, in the axis unit (rad/s or m/s²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drawn {
+    /// Turn-on bias: the fixed bias plus its per-run random part.
+    pub turn_on_bias: f64,
+    /// The Gauss–Markov state at sample 0 (0 without a Gauss–Markov term).
+    pub gm_start: f64,
+}
+
 impl Noise {
+    /// What run's errors drew before sample 0, per axis in `Axis::ALL` order (call it before
+    /// [`Noise::fill`], which moves the Gauss–Markov state on).
+    pub fn drawn(&self) -> [Drawn; 6] {
+        self.axes.each_ref().map(|a| Drawn {
+            turn_on_bias: a.b0,
+            gm_start: a.gm.as_ref().map_or(0.0, |(_, x0, _)| *x0),
+        })
+    }
+
     /// The errors of `model` on an IMU sampled at `fs_hz`, for run `run`, at sample 0.
     pub fn new(model: &ErrorModel, fs_hz: f64, seed: u64, run: u64) -> Self {
         Noise {

@@ -27,7 +27,7 @@ pub use allan::{AllanPoint, AllanSummary, SignalKind, allan_deviation, summarize
 pub use config::{
     AccProfile, AccSpec, ErrorSources, GyroProfile, GyroSpec, ImuErrorConfig, Misalignment, Sourced,
 };
-pub use corrupt::{Noise, corrupt, corrupt_many, corrupt_with_truth, quantize_increments};
+pub use corrupt::{Drawn, Noise, corrupt, corrupt_many, corrupt_with_truth, quantize_increments};
 pub use gauss_markov::{GaussMarkov, GmStart};
 pub use model::{AxisErrors, ErrorModel};
 pub use profiles::Profile;

@@ -373,3 +373,22 @@ def test_benchmark_names_the_run_of_a_failing_function(scenario):
         insbench.benchmark(scenario, {"MINE": lambda y, fs: y * np.nan}, runs=2)
     with pytest.raises(ValueError, match=r"already has a method of that label"):
         insbench.benchmark(scenario, {"FOS": lambda y, fs: y}, runs=2)
+
+
+def test_dataset_equals_cli_byte_for_byte(cli, scenario, tmp_path):
+    a, b = tmp_path / "cli", tmp_path / "py"
+    subprocess.run([cli, "dataset", scenario, "--runs", "5", "--split", "0.6,0.2,0.2",
+                    "--vary", "imu.white_noise_scale=1,3", "--out", a], check=True, capture_output=True)
+    d = insbench.dataset(scenario, runs=5, split=(0.6, 0.2, 0.2), vary={"imu.white_noise_scale": [1, 3]}, out=b)
+    files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    assert len(files) > 10
+    for f in files:
+        assert (a / f).read_bytes() == (b / f).read_bytes(), f
+    train = d["train"]["imu"]
+    assert train.num_rows == 3 * 2 * 1000
+    assert set(train.column("variant").to_pylist()) == {0, 1}
+    assert "true_acc_z_mps2" in train.column_names and "azimuth_rad" in train.column_names
+    assert d["test"]["errors"].num_rows == 1 * 2 * 6
+    # Without `out`, the same tables from a folder that is gone.
+    tmp = insbench.dataset(scenario, runs=5, split=(0.6, 0.2, 0.2), vary={"imu.white_noise_scale": [1, 3]})
+    assert tmp["train"]["imu"].equals(train)
