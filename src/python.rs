@@ -310,12 +310,24 @@ fn dataset<'py>(
         let key: String = k.extract()?;
         let values = match to_toml(&v, &key)? {
             Some(toml::Value::Array(a)) => a,
-            _ => return Err(PyValueError::new_err(format!("vary `{key}`: expected a list of values"))),
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "vary `{key}`: expected a list of values"
+                )));
+            }
         };
         axes.push((key, values));
     }
-    let opts = crate::results::dataset::DatasetOptions { runs, splits: split, vary: axes, rows_per_file, jobs };
-    let rep = compute(py, "", move || Ok(crate::results::dataset::dataset(&scenario, &out, &opts)?))?;
+    let opts = crate::results::dataset::DatasetOptions {
+        runs,
+        splits: split,
+        vary: axes,
+        rows_per_file,
+        jobs,
+    };
+    let rep = compute(py, "", move || {
+        Ok(crate::results::dataset::dataset(&scenario, &out, &opts)?)
+    })?;
     rep.parts
         .iter()
         .map(|p| {
@@ -329,6 +341,28 @@ fn dataset<'py>(
             Ok(d)
         })
         .collect()
+}
+
+/// A recorded drive with GNSS outages (`insbench evaluate --no-report`): the tables and
+/// `summary.md` written to `out`; returns the summary's text.
+#[pyfunction]
+#[pyo3(signature = (config, out, jobs=None))]
+fn evaluate(
+    py: Python<'_>,
+    config: PathBuf,
+    out: PathBuf,
+    jobs: Option<usize>,
+) -> PyResult<String> {
+    compute(py, "", move || {
+        let cfg = crate::realdata::EvalConfig::load(&config)?;
+        let opts = crate::realdata::EvalOptions {
+            threads: jobs,
+            ..Default::default()
+        };
+        let ev = crate::realdata::evaluate(&cfg, &opts)?;
+        crate::realdata::write(&ev, &out)?;
+        Ok(crate::report::realdata::write_summary(&ev, &out)?)
+    })
 }
 
 /// What a caller of the engine needs of a scenario before running it: name, run count,
@@ -357,6 +391,7 @@ fn _insbench(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(noise, m)?)?;
     m.add_function(wrap_pyfunction!(dataset, m)?)?;
+    m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_info, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -341,3 +341,71 @@ fn bad_input_exits_2_naming_file_and_field() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("bad.toml") && err.contains("bogus"), "{err}");
 }
+
+/// An external method reading `file`: a de-noised copy of the log.
+fn external(file: &Path) -> String {
+    format!(
+        "{RAW}\n[[method]]\nlabel = \"EXT\"\nkind = \"external\"\npath = {:?}\n",
+        file.display().to_string()
+    )
+}
+
+#[test]
+fn the_log_itself_as_an_external_method_is_nsy_and_a_bad_copy_is_refused() {
+    let w = "windows_s = [[40.0, 70.0], [130.0, 160.0]]";
+    let ev = realdata::evaluate(
+        &cfg(w, &external(&data("imu_1934.csv"))),
+        &EvalOptions::default(),
+    )
+    .unwrap();
+    let at = |l: &str| {
+        let i = ev.methods.iter().position(|(m, _)| m == l).unwrap();
+        (0..ev.passes.placements)
+            .map(|p| {
+                ev.passes
+                    .result(i, p)
+                    .outages
+                    .iter()
+                    .map(|o| o.max_m.to_bits())
+                    .collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(at("NSY"), at("EXT"));
+    assert_eq!(ev.gnss_rms[0].1.to_bits(), ev.gnss_rms[1].1.to_bits());
+    // A copy one row short, and one whose counter moved, exit 2 naming the copy.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (_, tag, pos) = std_files();
+    let short = d.join("short.csv");
+    let log = std::fs::read_to_string(data("imu_1934.csv")).unwrap();
+    let lines: Vec<&str> = log.lines().collect();
+    std::fs::write(&short, lines[..lines.len() - 1].join("\n") + "\n").unwrap();
+    let (code, err) = run_bad(
+        &config_text(w, &external(&short), (&data("imu_1934.csv"), &tag, &pos)),
+        d,
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("short.csv")
+            && err.contains("field `rows`")
+            && err.contains("external method `EXT`"),
+        "{err}"
+    );
+    let moved = d.join("moved.csv");
+    let mut fields: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    let last = fields[5].rsplit_once(',').unwrap().0.to_string();
+    let c: f64 = fields[5].rsplit_once(',').unwrap().1.parse().unwrap();
+    fields[5] = format!("{last},{}", c + 1.0);
+    std::fs::write(&moved, fields.join("\n") + "\n").unwrap();
+    let (code, err) = run_bad(
+        &config_text(w, &external(&moved), (&data("imu_1934.csv"), &tag, &pos)),
+        d,
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("moved.csv") && err.contains("sample 5: field `counter_ms`"),
+        "{err}"
+    );
+    assert!(!d.join("out").exists());
+}

@@ -2,7 +2,7 @@
 //! (x right, y forward, z up; SI) on the GNSS clock, GNSS epochs in ENU
 //! terms, the lever arm, and the initial alignment (docs/realdata.md §3).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -85,6 +85,20 @@ pub struct Drive {
     pub gnss_file: PathBuf,
     /// The IMU file (for messages).
     pub imu_file: PathBuf,
+    /// The log's counter of each sample, ms: a de-noised copy of the log must repeat it.
+    pub counter_ms: Vec<f64>,
+}
+
+/// The samples of a raw log in body axes and SI, into `imu` (as long as the log).
+fn to_body(raw: &rtklib::RawImu, c: &Matrix3<f64>, imu: &mut ImuSeries) {
+    for (k, (gd, ag)) in raw.gyro_dps.iter().zip(&raw.acc_g).enumerate() {
+        let g = c * Vector3::from(gd.map(f64::to_radians));
+        let a = c * Vector3::from(ag.map(|x| x * G0));
+        for i in 0..3 {
+            imu.axes[i][k] = g[i];
+            imu.axes[3 + i][k] = a[i];
+        }
+    }
 }
 
 /// Aerospace roll-pitch-yaw DCM Rz(ψ)·Ry(θ)·Rx(φ), angles in degrees.
@@ -130,14 +144,7 @@ impl Drive {
         let t_ref = pos.epochs[0].t_s;
         let c = sensor_to_body(cfg.mounting.rotation_deg, cfg.mounting.misalignment_deg);
         let mut imu = ImuSeries::zeros(timing.fs_hz, timing.t0_s - t_ref, raw.len());
-        for (k, (gd, ag)) in raw.gyro_dps.iter().zip(&raw.acc_g).enumerate() {
-            let g = c * Vector3::from(gd.map(f64::to_radians));
-            let a = c * Vector3::from(ag.map(|x| x * G0));
-            for i in 0..3 {
-                imu.axes[i][k] = g[i];
-                imu.axes[3 + i][k] = a[i];
-            }
-        }
+        to_body(&raw, &c, &mut imu);
         let lever_frd = Vector3::from(cfg.mounting.antenna_lever_arm_frd_m)
             - Vector3::from(cfg.mounting.imu_lever_arm_frd_m);
         let fixes = pos.epochs.iter().map(|e| Fix::from_pos(e, t_ref)).collect();
@@ -160,7 +167,40 @@ impl Drive {
             t_ref_gpst_s: t_ref,
             gnss_file,
             imu_file,
+            counter_ms: raw.counter_ms,
         })
+    }
+
+    /// A de-noised copy of the log (an external method's `path`): read as the log is, in
+    /// its columns and units, and checked against its length and counter sample by sample.
+    pub fn external_imu(&self, cfg: &EvalConfig, path: &Path, label: &str) -> Result<ImuSeries> {
+        let raw = rtklib::parse_raw_imu(
+            &rtklib::read_bytes(path)?,
+            path,
+            cfg.imu.max_step_s * 1000.0,
+        )?;
+        let fault = |message: String| Error::Data {
+            file: path.to_path_buf(),
+            message: format!("external method `{label}`: {message}"),
+        };
+        if raw.len() != self.counter_ms.len() {
+            return Err(fault(format!(
+                "field `rows`: {} samples, the log {} has {}",
+                raw.len(),
+                self.imu_file.display(),
+                self.counter_ms.len()
+            )));
+        }
+        if let Some(k) = (0..raw.len()).find(|&k| raw.counter_ms[k] != self.counter_ms[k]) {
+            return Err(fault(format!(
+                "sample {k}: field `counter_ms` is {}, the log's is {}: a de-noised copy keeps the log's time column",
+                raw.counter_ms[k], self.counter_ms[k]
+            )));
+        }
+        let c = sensor_to_body(cfg.mounting.rotation_deg, cfg.mounting.misalignment_deg);
+        let mut imu = self.imu.clone();
+        to_body(&raw, &c, &mut imu);
+        Ok(imu)
     }
 
     /// Time of the last GNSS epoch, s.

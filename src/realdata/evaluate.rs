@@ -229,9 +229,13 @@ fn evaluate_in_pool(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> 
         .map(|m| m.build(&ctx))
         .collect::<Result<Vec<_>>>()?;
     let t1 = Instant::now();
-    let imus: Vec<ImuSeries> = built
-        .par_iter()
-        .map(|m| m.apply(&drive.imu, None).map(|(s, _)| s))
+    let imus: Vec<ImuSeries> = (built.par_iter().zip(&cfg.methods))
+        .map(
+            |(m, c)| match (&c.path, c.kind == crate::denoise::EXTERNAL) {
+                (Some(p), true) => drive.external_imu(cfg, &cfg.resolve(p), &c.label),
+                _ => m.apply(&drive.imu, None).map(|(s, _)| s),
+            },
+        )
         .collect::<Result<Vec<_>>>()?;
     let t2 = Instant::now();
     let setup = PassSetup {

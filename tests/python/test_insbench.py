@@ -392,3 +392,14 @@ def test_dataset_equals_cli_byte_for_byte(cli, scenario, tmp_path):
     # Without `out`, the same tables from a folder that is gone.
     tmp = insbench.dataset(scenario, runs=5, split=(0.6, 0.2, 0.2), vary={"imu.white_noise_scale": [1, 3]})
     assert tmp["train"]["imu"].equals(train)
+
+
+def test_the_learning_example_runs_and_scores_every_method():
+    import sys
+    example = Path(__file__).resolve().parents[2] / "examples" / "learn_fir.py"
+    out = subprocess.run([sys.executable, example, "--runs", "5"], check=True, capture_output=True, text=True).stdout
+    for line in ("imu.profile=tg6000 FIR1", "imu.profile=crossbow FOS", "Recorded drive"):
+        assert line in out, out
+    drive = out.split("Recorded drive")[1]
+    for m in ("NSY", "WDN", "FOS", "FIR", "FIR1"):
+        assert f"  {m} " in drive, out
