@@ -33,13 +33,13 @@ fn with_external(dir: &Path, file: &str) -> PathBuf {
 }
 
 /// The bits of every numeric cell of `method`'s rows of runs.parquet, in run order.
-fn bits(out: &Path, method: &str) -> Vec<(String, Vec<Option<u64>>)> {
+fn bits(out: &Path, method: &str, runs: usize) -> Vec<(String, Vec<Option<u64>>)> {
     let t = Table::read_parquet(&out.join("runs.parquet")).unwrap();
     let Some(Column::Str(m)) = t.column("method") else {
         panic!("no method column")
     };
     let rows: Vec<usize> = (0..m.len()).filter(|&i| m[i] == method).collect();
-    assert_eq!(rows.len(), RUNS, "{method}");
+    assert_eq!(rows.len(), runs, "{method}");
     t.names
         .iter()
         .zip(&t.columns)
@@ -53,9 +53,9 @@ fn bits(out: &Path, method: &str) -> Vec<(String, Vec<Option<u64>>)> {
         .collect()
 }
 
-fn run_paper(scenario: &Path, out: &Path) {
+fn run_paper(scenario: &Path, out: &Path, runs: usize) {
     let opts = RunOptions {
-        runs: Some(RUNS),
+        runs: Some(runs),
         out: Some(out.to_path_buf()),
         progress: false,
         ..Default::default()
@@ -67,10 +67,15 @@ fn run_paper(scenario: &Path, out: &Path) {
 fn the_noise_itself_scores_as_nsy_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();
     let (text, s) = paper();
-    write_noisy(&s, &text, RUNS, &dir.path().join("noisy.parquet")).unwrap();
+    // 8 runs of 9000 rows: run 7 straddles the file's two row groups of 65 536 rows.
+    let runs = 8;
+    write_noisy(&s, &text, runs, &dir.path().join("noisy.parquet")).unwrap();
+    let groups =
+        insbench::io::table::parquet_row_groups(&dir.path().join("noisy.parquet")).unwrap();
+    assert_eq!(groups, vec![65_536, runs * s.n_samples() - 65_536]);
     let out = dir.path().join("out");
-    run_paper(&with_external(dir.path(), "noisy.parquet"), &out);
-    let (nsy, ext) = (bits(&out, "NSY"), bits(&out, "EXT"));
+    run_paper(&with_external(dir.path(), "noisy.parquet"), &out, runs);
+    let (nsy, ext) = (bits(&out, "NSY", runs), bits(&out, "EXT", runs));
     assert!(nsy.len() > 10);
     assert_eq!(nsy, ext);
 }
@@ -92,8 +97,8 @@ fn fos_output_scores_as_fos_bit_for_bit() {
     }
     all.write_parquet(&dir.path().join("fos.parquet")).unwrap();
     let out = dir.path().join("out");
-    run_paper(&with_external(dir.path(), "fos.parquet"), &out);
-    assert_eq!(bits(&out, "FOS"), bits(&out, "EXT"));
+    run_paper(&with_external(dir.path(), "fos.parquet"), &out, RUNS);
+    assert_eq!(bits(&out, "FOS", RUNS), bits(&out, "EXT", RUNS));
 }
 
 /// The noise file, changed by `edit`, run through the CLI: exit 2, the message holds

@@ -78,7 +78,7 @@ impl Column {
         }
     }
 
-    fn from_arrow(a: &dyn Array) -> Option<Column> {
+    pub(crate) fn from_arrow(a: &dyn Array) -> Option<Column> {
         let any = a.as_any();
         if let Some(x) = any.downcast_ref::<Float64Array>() {
             return Some(Column::F64(x.iter().collect()));
@@ -448,13 +448,16 @@ pub fn parquet_key_values(path: &Path) -> Result<Vec<(String, String)>> {
         .collect())
 }
 
-/// Rows `rows` of the named columns of a Parquet file, in that order (only those
-/// rows' pages are decoded, so one run of a large file is read without the rest).
-pub fn read_parquet_rows(path: &Path, columns: &[&str], rows: Range<usize>) -> Result<Table> {
+/// Rows `rows` of the named float columns of a Parquet file as plain vectors, in that
+/// order (64-bit floats are copied from the decoded pages as they are; nulls are an error).
+pub fn read_parquet_f64(
+    path: &Path,
+    columns: &[&str],
+    rows: Range<usize>,
+) -> Result<Vec<Vec<f64>>> {
     use parquet::arrow::ProjectionMask;
     use parquet::arrow::arrow_reader::{RowSelection, RowSelector};
     let builder = reader_builder(path)?;
-    let schema = builder.schema().clone();
     let mask = ProjectionMask::columns(builder.parquet_schema(), columns.iter().copied());
     let selection = RowSelection::from(vec![
         RowSelector::skip(rows.start),
@@ -463,30 +466,93 @@ pub fn read_parquet_rows(path: &Path, columns: &[&str], rows: Range<usize>) -> R
     let reader = builder
         .with_projection(mask)
         .with_row_selection(selection)
-        .with_batch_size(65_536)
+        .with_batch_size(rows.len().max(1))
         .build()
         .map_err(|e| unreadable(path, e))?;
-    let mut read = Table::new();
+    let mut out: Vec<Vec<f64>> = columns
+        .iter()
+        .map(|_| Vec::with_capacity(rows.len()))
+        .collect();
     for batch in reader {
-        read.append(&Table::from_record_batch(
-            &batch.map_err(|e| unreadable(path, e))?,
-        )?)?;
-    }
-    // The projection keeps the file's column order; give the caller's.
-    let mut out = Table::new();
-    for name in columns {
-        let col = read.column(name).ok_or_else(|| Error::Data {
-            file: path.to_path_buf(),
-            message: format!("no column `{name}` (columns: {})", field_names(&schema)),
-        })?;
-        out.push(*name, col.clone());
+        let batch = batch.map_err(|e| unreadable(path, e))?;
+        for (o, name) in out.iter_mut().zip(columns) {
+            let a = batch.column_by_name(name).ok_or_else(|| Error::Data {
+                file: path.to_path_buf(),
+                message: format!("no column `{name}`"),
+            })?;
+            let not_floats = || Error::Data {
+                file: path.to_path_buf(),
+                message: format!("column `{name}`: not floats without nulls"),
+            };
+            if a.null_count() > 0 {
+                return Err(not_floats());
+            }
+            match a.as_any().downcast_ref::<Float64Array>() {
+                Some(x) => o.extend_from_slice(x.values()),
+                None => match Column::from_arrow(a.as_ref()) {
+                    Some(Column::F64(v)) => o.extend(v.into_iter().flatten()),
+                    _ => return Err(not_floats()),
+                },
+            }
+        }
     }
     Ok(out)
 }
 
-fn field_names(schema: &Schema) -> String {
-    let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
-    names.join(", ")
+/// The column names of a Parquet file.
+pub fn parquet_column_names(path: &Path) -> Result<Vec<String>> {
+    let builder = reader_builder(path)?;
+    Ok(builder
+        .schema()
+        .fields()
+        .iter()
+        .map(|f| f.name().clone())
+        .collect())
+}
+
+/// The rows of each row group of a Parquet file, in order.
+pub fn parquet_row_groups(path: &Path) -> Result<Vec<usize>> {
+    let builder = reader_builder(path)?;
+    Ok(builder
+        .metadata()
+        .row_groups()
+        .iter()
+        .map(|g| g.num_rows() as usize)
+        .collect())
+}
+
+/// The cells of a text column (plain, large or view strings) as slices of the array;
+/// `None` for another type.
+pub fn text_cells(a: &dyn Array) -> Option<Vec<&str>> {
+    let any = a.as_any();
+    if let Some(x) = any.downcast_ref::<StringArray>() {
+        return Some(x.iter().map(|v| v.unwrap_or("")).collect());
+    }
+    if let Some(x) = any.downcast_ref::<LargeStringArray>() {
+        return Some(x.iter().map(|v| v.unwrap_or("")).collect());
+    }
+    if let Some(x) = any.downcast_ref::<StringViewArray>() {
+        return Some(x.iter().map(|v| v.unwrap_or("")).collect());
+    }
+    None
+}
+
+/// Iterate the record batches of the named columns of a Parquet file (those it has, in
+/// the file's order): the others are never decoded.
+pub fn read_parquet_columns(
+    path: &Path,
+    columns: &[&str],
+) -> Result<impl Iterator<Item = Result<RecordBatch>> + use<>> {
+    use parquet::arrow::ProjectionMask;
+    let builder = reader_builder(path)?;
+    let mask = ProjectionMask::columns(builder.parquet_schema(), columns.iter().copied());
+    let reader = builder
+        .with_projection(mask)
+        .with_batch_size(65_536)
+        .build()
+        .map_err(|e| unreadable(path, e))?;
+    let p = path.to_path_buf();
+    Ok(reader.map(move |b| b.map_err(|e| unreadable(&p, e))))
 }
 
 /// Iterate the record batches of a Parquet file.

@@ -7,16 +7,18 @@
 //! experiment once and in order, each run's length, time column and fingerprint, and
 //! every value finite. The engine then reads one run's rows at a time.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use super::folder::fnv1a;
 use crate::axis::Axis;
 use crate::earth::G0;
 use crate::error::{Error, Result};
 use crate::experiment::{ExternalSamples, Prepared};
-use crate::io::table::{parquet_key_values, read_parquet_batches, read_parquet_rows};
+use crate::io::table::{
+    parquet_column_names, parquet_key_values, parquet_row_groups, read_parquet_columns,
+    read_parquet_f64, text_cells,
+};
 use crate::io::{Column, Table};
 use crate::scenario::Scenario;
 
@@ -89,15 +91,24 @@ impl Expected {
 }
 
 /// A checked external file: where each run's rows start.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct ExternalFile {
     files: Vec<PathBuf>,
     label: String,
     n: usize,
     /// Per run: its file and its first row there.
     starts: Vec<(usize, usize)>,
-    /// FNV-1a of the file's bytes: a results folder's fingerprint includes it, so a
-    /// rewritten file is never resumed as the old one.
+    /// Per file, the first row and the length of each row group.
+    groups: Vec<Vec<(usize, usize)>>,
+    /// Row groups decoded lately: a run is a slice of one or two, and a row group
+    /// holds several runs, each asked for on its own.
+    cache: Mutex<Vec<Cached>>,
+    /// Row groups the cache holds at most.
+    cache_slots: usize,
+    /// Held while a row group is decoded.
+    decoding: Mutex<()>,
+    /// A hash of every sample (FNV-1a over their bits, the rows in order): a results
+    /// folder's fingerprint includes it, so changed samples are never resumed as the old.
     pub hash: String,
 }
 
@@ -107,23 +118,42 @@ impl ExternalFile {
     pub fn open(path: &Path, label: &str, expected: &Expected) -> Result<ExternalFile> {
         let files = files_of(path)?;
         let mut scan = Scan::new(label, expected);
-        let mut hashes = Vec::new();
+        let mut wanted = vec![RUN, FINGERPRINT, TIME, SAMPLE];
+        wanted.extend(Axis::ALL.map(Axis::column));
         for (i, f) in files.iter().enumerate() {
             scan.next_file(f, i)?;
-            for batch in read_parquet_batches(f)? {
-                let t =
-                    Table::from_record_batch(&batch?).map_err(|e| scan.fault(&e.to_string()))?;
-                scan.batch(&t)?;
+            for batch in read_parquet_columns(f, &wanted)? {
+                let batch = batch?;
+                let fingerprint =
+                    (batch.column_by_name(FINGERPRINT)).and_then(|a| text_cells(a.as_ref()));
+                let t = numbers_of(&batch).map_err(|e| scan.fault(&e.to_string()))?;
+                scan.batch(&t, fingerprint.as_deref())?;
             }
-            hashes.push(file_hash(f)?);
         }
+        let content = scan.content;
         let starts = scan.finish()?;
+        let groups = (files.iter())
+            .map(|f| {
+                let mut first = 0;
+                Ok(parquet_row_groups(f)?
+                    .into_iter()
+                    .map(|len| {
+                        first += len;
+                        (first - len, len)
+                    })
+                    .collect())
+            })
+            .collect::<Result<_>>()?;
         Ok(ExternalFile {
+            groups,
+            cache: Mutex::new(Vec::new()),
+            decoding: Mutex::new(()),
+            cache_slots: 2 * rayon::current_num_threads().max(1),
             files,
             label: label.to_string(),
             n: expected.n,
             starts,
-            hash: hashes.join("+"),
+            hash: format!("{content:016x}"),
         })
     }
 }
@@ -133,23 +163,78 @@ impl ExternalSamples for ExternalFile {
         let (file, start) = *self.starts.get(run as usize).ok_or_else(|| {
             Error::Input(format!("method `{}`: no run {run} in its file", self.label))
         })?;
-        let names = Axis::ALL.map(Axis::column);
-        let t = read_parquet_rows(&self.files[file], &names, start..start + self.n)?;
-        let mut out: [Vec<f64>; 6] = Default::default();
-        for (o, name) in out.iter_mut().zip(names) {
-            *o = f64_cells(&t, name)
-                .ok_or_else(|| Error::Internal(format!("{name} changed type")))?;
+        let mut out: [Vec<f64>; 6] = std::array::from_fn(|_| Vec::with_capacity(self.n));
+        let rows = start..start + self.n;
+        for (g, &(first, len)) in self.groups[file].iter().enumerate() {
+            let (a, b) = (rows.start.max(first), rows.end.min(first + len));
+            if a >= b {
+                continue;
+            }
+            let axes = self.group(file, g)?;
+            for (o, x) in out.iter_mut().zip(axes.iter()) {
+                o.extend_from_slice(&x[a - first..b - first]);
+            }
         }
         Ok(out)
     }
 }
 
-/// The cells of a float column with no nulls (nulls were refused by the scan).
-fn f64_cells(t: &Table, name: &str) -> Option<Vec<f64>> {
-    match t.column(name)? {
-        Column::F64(v) => v.iter().copied().collect(),
-        _ => None,
+/// One decoded row group of an external file.
+#[derive(Debug)]
+struct Cached {
+    file: usize,
+    group: usize,
+    axes: Arc<[Vec<f64>; 6]>,
+}
+
+impl ExternalFile {
+    /// The six channels of row group `g` of file `file`, decoded once while it is in use.
+    fn group(&self, file: usize, g: usize) -> Result<Arc<[Vec<f64>; 6]>> {
+        let lock = || self.cache.lock().unwrap_or_else(|p| p.into_inner());
+        let cached = || {
+            (lock().iter())
+                .find(|c| c.file == file && c.group == g)
+                .map(|c| c.axes.clone())
+        };
+        if let Some(axes) = cached() {
+            return Ok(axes);
+        }
+        // One decode at a time: a thread that missed while another decoded the same
+        // row group finds it made.
+        let _decoding = self.decoding.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(axes) = cached() {
+            return Ok(axes);
+        }
+        let (first, len) = self.groups[file][g];
+        let names = Axis::ALL.map(Axis::column);
+        let read = read_parquet_f64(&self.files[file], &names, first..first + len)?;
+        let axes: [Vec<f64>; 6] = read
+            .try_into()
+            .map_err(|_| Error::Internal("six channels read".into()))?;
+        let axes = Arc::new(axes);
+        let mut cache = lock();
+        if cache.len() >= self.cache_slots {
+            cache.remove(0);
+        }
+        cache.push(Cached {
+            file,
+            group: g,
+            axes: axes.clone(),
+        });
+        Ok(axes)
     }
+}
+
+/// The batch's columns but the fingerprint, as a table (the text column is read in
+/// place, without a string per row).
+fn numbers_of(batch: &arrow_array::RecordBatch) -> Result<Table> {
+    let keep: Vec<usize> = (0..batch.num_columns())
+        .filter(|&i| batch.schema().field(i).name() != FINGERPRINT)
+        .collect();
+    let projected = batch
+        .project(&keep)
+        .map_err(|e| Error::Internal(format!("projecting a batch: {e}")))?;
+    Table::from_record_batch(&projected)
 }
 
 /// The Parquet files a `path` names: itself, or a folder's `*.parquet` in name order
@@ -173,24 +258,6 @@ fn files_of(path: &Path) -> Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// FNV-1a of a file's bytes, read in blocks.
-fn file_hash(path: &Path) -> Result<String> {
-    let mut f = std::fs::File::open(path).map_err(|e| Error::read(path, e))?;
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut buf = vec![0u8; 1 << 20];
-    loop {
-        let got = f.read(&mut buf).map_err(|e| Error::read(path, e))?;
-        if got == 0 {
-            break;
-        }
-        for b in &buf[..got] {
-            h ^= u64::from(*b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-    Ok(format!("{h:016x}"))
-}
-
 /// The check of one file, row by row across its batches.
 struct Scan<'a> {
     /// The file being read, and its index.
@@ -207,6 +274,11 @@ struct Scan<'a> {
     /// Sum of the accelerometer norm over the run (the unit check).
     acc_norm: f64,
     starts: Vec<(usize, usize)>,
+    /// The current file's column names (for the messages).
+    names: Vec<String>,
+    /// FNV-1a over the bits of every sample read (whole words): what a results folder's
+    /// fingerprint holds of the file, so a rewritten file is another experiment.
+    content: u64,
 }
 
 impl<'a> Scan<'a> {
@@ -222,6 +294,8 @@ impl<'a> Scan<'a> {
             count: 0,
             acc_norm: 0.0,
             starts: Vec::new(),
+            names: Vec::new(),
+            content: 0xcbf2_9ce4_8422_2325,
         }
     }
 
@@ -231,6 +305,7 @@ impl<'a> Scan<'a> {
         self.path = path.to_path_buf();
         self.file = index;
         self.row = 0;
+        self.names = parquet_column_names(path)?;
         self.check_units(&parquet_key_values(path)?)
     }
 
@@ -259,17 +334,17 @@ impl<'a> Scan<'a> {
     }
 
     /// The columns of one batch, checked by name and type.
-    fn columns<'t>(&self, t: &'t Table) -> Result<Columns<'t>> {
+    fn columns<'t>(&self, t: &'t Table, fingerprint: Option<&'t [&'t str]>) -> Result<Columns<'t>> {
         let missing = |name: &str| {
             let stem = name.rsplit_once('_').map_or(name, |(s, _)| s);
-            match t.names.iter().find(|n| n.starts_with(&format!("{stem}_"))) {
+            match self.names.iter().find(|n| n.starts_with(&format!("{stem}_"))) {
                 Some(other) => self.fault(&format!(
                     "column {other}: not the SI column {name} ({}); convert the samples to SI and name the column {name}",
                     crate::io::units::unit_of(name).unwrap_or("")
                 )),
                 None => self.fault(&format!(
                     "no column {name} (columns: {}); the schema is that of `insbench noise`'s noisy.parquet",
-                    t.names.join(", ")
+                    self.names.join(", ")
                 )),
             }
         };
@@ -296,9 +371,9 @@ impl<'a> Scan<'a> {
             Some(Column::U64(v)) => v.iter().map(|&x| x as i64).collect(),
             _ => return Err(self.fault(&format!("no integer column {RUN}"))),
         };
-        let fingerprint = match t.column(FINGERPRINT) {
-            Some(Column::Str(v)) => v.as_slice(),
-            _ => {
+        let fingerprint = match fingerprint {
+            Some(v) => v,
+            None => {
                 return Err(self.fault(&format!(
                     "no text column {FINGERPRINT}: keep the column `insbench noise` wrote beside the samples it de-noised"
                 )));
@@ -313,8 +388,8 @@ impl<'a> Scan<'a> {
     }
 
     /// Check every row of a batch.
-    fn batch(&mut self, t: &Table) -> Result<()> {
-        let c = self.columns(t)?;
+    fn batch(&mut self, t: &Table, fingerprint: Option<&[&str]>) -> Result<()> {
+        let c = self.columns(t, fingerprint)?;
         for i in 0..t.n_rows() {
             self.row_starts(c.run[i], self.row + i)?;
             let (run, k, row) = (self.run.unwrap_or(0), self.count, self.row + i);
@@ -343,6 +418,10 @@ impl<'a> Scan<'a> {
                 .map(|j| c.channels[j][i].unwrap_or(0.0).powi(2))
                 .sum();
             self.acc_norm += acc.sqrt();
+            for ch in &c.channels {
+                let bits = ch[i].unwrap_or(0.0).to_bits();
+                self.content = (self.content ^ bits).wrapping_mul(0x0000_0100_0000_01b3);
+            }
             self.count += 1;
         }
         self.row += t.n_rows();
@@ -422,7 +501,7 @@ impl<'a> Scan<'a> {
 /// The checked columns of one batch.
 struct Columns<'t> {
     run: Vec<i64>,
-    fingerprint: &'t [String],
+    fingerprint: &'t [&'t str],
     time: Time<'t>,
     channels: Vec<&'t [Option<f64>]>,
 }
