@@ -87,6 +87,7 @@ pub mod nav;
 #[cfg(feature = "python")]
 pub mod python;
 pub mod realdata;
+#[cfg(feature = "report")]
 pub mod report;
 pub mod results;
 pub mod scenario;

@@ -247,11 +247,7 @@ fn run(
         fresh: false,
         ..Default::default()
     };
-    let rep = compute(py, &prefix, move || {
-        let rep = crate::results::run(&scenario, &opts)?;
-        crate::report::summary::write(&rep.out)?;
-        Ok(rep)
-    })?;
+    let rep = compute(py, &prefix, move || Ok(crate::results::run(&scenario, &opts)?))?;
     Ok(rep.out.display().to_string())
 }
 
@@ -343,8 +339,8 @@ fn dataset<'py>(
         .collect()
 }
 
-/// A recorded drive with GNSS outages (`insbench evaluate --no-report`): the tables and
-/// `summary.md` written to `out`; returns the summary's text.
+/// A recorded drive with GNSS outages (`insbench evaluate --no-report`): its tables
+/// written to `out`; the number of outage rows.
 #[pyfunction]
 #[pyo3(signature = (config, out, jobs=None))]
 fn evaluate(
@@ -352,7 +348,7 @@ fn evaluate(
     config: PathBuf,
     out: PathBuf,
     jobs: Option<usize>,
-) -> PyResult<String> {
+) -> PyResult<usize> {
     compute(py, "", move || {
         let cfg = crate::realdata::EvalConfig::load(&config)?;
         let opts = crate::realdata::EvalOptions {
@@ -361,7 +357,7 @@ fn evaluate(
         };
         let ev = crate::realdata::evaluate(&cfg, &opts)?;
         crate::realdata::write(&ev, &out)?;
-        Ok(crate::report::realdata::write_summary(&ev, &out)?)
+        Ok(ev.outages.n_rows())
     })
 }
 

@@ -164,15 +164,13 @@ def dataset(scenario_path, runs=10, out=None, split=(0.8, 0.1, 0.1), vary=None, 
 def evaluate(config_path, out=None, jobs=None):
     """A recorded drive with GNSS outages (``insbench evaluate --no-report``).
 
-    Returns ``{"outages", "runs", "errors"}`` as pyarrow tables and ``"summary"``, the
-    text of ``summary.md``. A ``kind = "external"`` method's ``path`` is a de-noised copy
-    of the log in the log's own columns and units (docs/external.md).
+    Returns ``{"outages", "runs", "errors"}`` as pyarrow tables. A ``kind = "external"``
+    method's ``path`` is a de-noised copy of the log in the log's own columns and units
+    (docs/external.md).
     """
     def collect(d):
-        md = _insbench.evaluate(os.fspath(config_path), os.fspath(d), jobs)
-        tables = {name: _read(os.path.join(d, f"{name}.parquet")) for name in ("outages", "runs", "errors")}
-        tables["summary"] = md
-        return tables
+        _insbench.evaluate(os.fspath(config_path), os.fspath(d), jobs)
+        return {name: _read(os.path.join(d, f"{name}.parquet")) for name in ("outages", "runs", "errors")}
 
     if out is not None:
         return collect(out)
