@@ -247,7 +247,9 @@ fn run(
         fresh: false,
         ..Default::default()
     };
-    let rep = compute(py, &prefix, move || Ok(crate::results::run(&scenario, &opts)?))?;
+    let rep = compute(py, &prefix, move || {
+        Ok(crate::results::run(&scenario, &opts)?)
+    })?;
     Ok(rep.out.display().to_string())
 }
 
@@ -343,12 +345,7 @@ fn dataset<'py>(
 /// written to `out`; the number of outage rows.
 #[pyfunction]
 #[pyo3(signature = (config, out, jobs=None))]
-fn evaluate(
-    py: Python<'_>,
-    config: PathBuf,
-    out: PathBuf,
-    jobs: Option<usize>,
-) -> PyResult<usize> {
+fn evaluate(py: Python<'_>, config: PathBuf, out: PathBuf, jobs: Option<usize>) -> PyResult<usize> {
     compute(py, "", move || {
         let cfg = crate::realdata::EvalConfig::load(&config)?;
         let opts = crate::realdata::EvalOptions {

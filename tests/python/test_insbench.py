@@ -403,3 +403,10 @@ def test_the_learning_example_runs_and_scores_every_method():
     drive = out.split("Recorded drive")[1]
     for m in ("NSY", "WDN", "FOS", "FIR", "FIR1"):
         assert f"  {m} " in drive, out
+
+
+def test_denoise_with_the_wavelet_defaults_is_wden_per_segment():
+    y = signal(3 * 1125, 5)
+    out = insbench.denoise(y, 75.0, method="wavelet", segment_s=15.0)
+    by_hand = np.concatenate([insbench.wden(y[i:i + 1125]) for i in range(0, len(y), 1125)])
+    assert_same_bits(out, by_hand)

@@ -44,9 +44,11 @@ pub enum Level {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WaveletParams {
-    /// `db1` … `db20`.
+    /// `db1` … `db20` (default `db3`, the paper's Table 1 for most axes).
+    #[serde(default = "default_wavelet")]
     pub wavelet: String,
-    /// Positive integer or `"max"`.
+    /// Positive integer or `"max"` (default 6, the paper's Table 1 for most axes).
+    #[serde(default = "default_level")]
     pub level: Level,
     /// `rigrsure` (default, the paper's SURE), `sqtwolog` or `heursure`.
     #[serde(default)]
@@ -66,6 +68,15 @@ pub struct WaveletParams {
 
 fn default_unit_scale() -> f64 {
     1.0
+}
+
+/// The defaults of `wden` in Python and of a scenario's `params` alike.
+fn default_wavelet() -> String {
+    "db3".to_string()
+}
+
+fn default_level() -> Level {
+    Level::Fixed(6)
 }
 
 impl<'de> Deserialize<'de> for Level {
@@ -403,6 +414,27 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    #[test]
+    fn an_empty_table_is_db3_at_level_6_as_wden_in_python() {
+        let empty = Wavelet::from_table(&toml::Table::new(), "t").unwrap();
+        let t: toml::Table = toml::from_str("wavelet = \"db3\"\nlevel = 6").unwrap();
+        let x: Vec<f64> = (0..1125)
+            .map(|i| (i as f64 * 0.37).sin() + (i % 7) as f64 * 0.1)
+            .collect();
+        let a = empty.denoise_segment(&x, 75.0).unwrap();
+        let b = Wavelet::from_table(&t, "t")
+            .unwrap()
+            .denoise_segment(&x, 75.0)
+            .unwrap();
+        assert_eq!(a, b);
+        let t: toml::Table = toml::from_str("wavelet = \"db2\"").unwrap();
+        let c = Wavelet::from_table(&t, "t")
+            .unwrap()
+            .denoise_segment(&x, 75.0)
+            .unwrap();
+        assert_ne!(a.0, c.0);
     }
 
     #[test]
