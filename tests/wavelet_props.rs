@@ -204,8 +204,6 @@ fn parameter_errors_name_the_field() {
             "`rescaling`",
         ),
         ("wavelet = \"db3\"\nlevel = 3\nlod = 3", "lod"),
-        ("level = 3", "wavelet"),
-        ("wavelet = \"db3\"", "level"),
     ];
     for (src, want) in cases {
         let msg = build_err(src);
@@ -214,6 +212,16 @@ fn parameter_errors_name_the_field() {
             "{src:?}: message {msg:?} lacks {want:?}"
         );
         assert!(msg.contains("scn.toml"), "{msg}");
+    }
+}
+
+#[test]
+fn a_missing_wavelet_or_level_takes_the_default_db3_at_level_6() {
+    for src in ["level = 3", "wavelet = \"db3\"", ""] {
+        assert!(
+            denoise::build("wavelet", &src.parse().unwrap(), "scn.toml").is_ok(),
+            "{src}"
+        );
     }
 }
 
