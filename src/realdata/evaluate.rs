@@ -13,6 +13,7 @@ use rayon::prelude::*;
 use super::config::EvalConfig;
 use super::drive::{Drive, Init};
 use super::filter::{OutageError, PassResult, PassSetup, run_pass};
+use crate::denoise::AxisMethods;
 use crate::earth::Earth;
 use crate::error::{Error, Result};
 use crate::imu::ImuSeries;
@@ -229,14 +230,7 @@ fn evaluate_in_pool(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> 
         .map(|m| m.build(&ctx))
         .collect::<Result<Vec<_>>>()?;
     let t1 = Instant::now();
-    let imus: Vec<ImuSeries> = (built.par_iter().zip(&cfg.methods))
-        .map(
-            |(m, c)| match (&c.path, c.kind == crate::denoise::EXTERNAL) {
-                (Some(p), true) => drive.external_imu(cfg, &cfg.resolve(p), &c.label),
-                _ => m.apply(&drive.imu, None).map(|(s, _)| s),
-            },
-        )
-        .collect::<Result<Vec<_>>>()?;
+    let imus = method_imus(cfg, &drive, &built)?;
     let t2 = Instant::now();
     let setup = PassSetup {
         drive: &drive,
@@ -278,6 +272,19 @@ fn evaluate_in_pool(cfg: &EvalConfig, opts: &EvalOptions) -> Result<Evaluation> 
             .collect(),
         track_en: track(&drive, &earth),
     })
+}
+
+/// Every method's IMU series: a built-in method's output over the log, or an external
+/// method's de-noised copy of it.
+fn method_imus(cfg: &EvalConfig, drive: &Drive, built: &[AxisMethods]) -> Result<Vec<ImuSeries>> {
+    (built.par_iter().zip(&cfg.methods))
+        .map(
+            |(m, c)| match (&c.path, c.kind == crate::denoise::EXTERNAL) {
+                (Some(p), true) => drive.external_imu(cfg, &cfg.resolve(p), &c.label),
+                _ => m.apply(&drive.imu, None).map(|(s, _)| s),
+            },
+        )
+        .collect()
 }
 
 /// All (method, placement) passes, method-major, and the GNSS-on ones, in parallel since

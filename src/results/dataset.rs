@@ -28,18 +28,9 @@ pub const VARIANT: &str = "variant";
 pub const TRUE_PREFIX: &str = "true_";
 /// The manifest of a dataset folder.
 pub const MANIFEST: &str = "dataset.toml";
-/// Columns of the reference state at each sample's start time, in order.
-pub const STATE_COLUMNS: [&str; 9] = [
-    "lat_rad",
-    "lon_rad",
-    "h_m",
-    "v_e_mps",
-    "v_n_mps",
-    "v_u_mps",
-    "roll_rad",
-    "pitch_rad",
-    "azimuth_rad",
-];
+/// Columns of the reference state at each sample's start time, in order: those of
+/// `reference.parquet` between its time and IMU columns.
+pub const STATE_COLUMNS: &[&str] = super::reference::STATE_COLUMNS;
 
 /// How to make a dataset.
 #[derive(Debug, Clone)]

@@ -38,6 +38,12 @@ pub const REFERENCE_COLUMNS: [&str; 16] = [
     "acc_z_mps2",
 ];
 
+/// The state columns of [`REFERENCE_COLUMNS`]: position, velocity and attitude.
+pub const STATE_COLUMNS: &[&str] = {
+    let (_, rest) = REFERENCE_COLUMNS.split_at(1);
+    rest.split_at(9).0
+};
+
 /// The cells of column `REFERENCE_COLUMNS[c]` of epochs `rows`; the IMU columns of row k
 /// are the sample over [t_k, t_k+1] and are null in the last row.
 fn column_cells(r: &Reference, c: usize, rows: Range<usize>) -> Vec<Option<f64>> {
