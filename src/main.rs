@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 use insbench::io::Table;
@@ -255,8 +255,9 @@ fn run_command(a: RunArgs) -> Result<()> {
 
 /// `insbench run --seeds K`: every seed's folder, the pooled summary, then the report.
 fn run_seeds(scenario: &Path, opts: &RunOptions, k: usize, no_report: bool) -> Result<()> {
-    let rep = insbench::results::seeds::run(scenario, opts, k)
-        .with_context(|| format!("running {}", scenario.display()))?;
+    let rep = doing(insbench::results::seeds::run(scenario, opts, k), || {
+        format!("running {}", scenario.display())
+    })?;
     eprintln!(
         "{}: {} seeds, {} runs computed, {} already present",
         rep.out.display(),
@@ -376,9 +377,21 @@ fn noise(scenario: &Path, runs: usize, out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Bad input names its file and field already; any other failure is told what was being done.
+fn doing<T>(r: insbench::Result<T>, what: impl FnOnce() -> String) -> Result<T> {
+    r.map_err(|e| {
+        if e.is_bad_input() {
+            anyhow::Error::from(e)
+        } else {
+            anyhow::Error::from(e).context(what())
+        }
+    })
+}
+
 fn run(scenario: &Path, opts: &RunOptions, no_report: bool) -> Result<()> {
-    let rep = insbench::results::run(scenario, opts)
-        .with_context(|| format!("running {}", scenario.display()))?;
+    let rep = doing(insbench::results::run(scenario, opts), || {
+        format!("running {}", scenario.display())
+    })?;
     eprintln!(
         "{}: {} runs computed, {} already present",
         rep.out.display(),

@@ -41,7 +41,12 @@ impl From<Error> for Failure {
 fn to_pyerr(f: Failure, prefix: &str) -> PyErr {
     match f {
         Failure::Lib(e) => {
-            let msg = format!("{prefix}{e}");
+            // As the CLI: bad input names its file already.
+            let msg = if e.is_bad_input() {
+                e.to_string()
+            } else {
+                format!("{prefix}{e}")
+            };
             match e {
                 Error::Io { .. } | Error::Unreadable { .. } => PyOSError::new_err(msg),
                 Error::Parquet { .. } | Error::Internal(_) => PyRuntimeError::new_err(msg),
@@ -358,6 +363,21 @@ fn evaluate(py: Python<'_>, config: PathBuf, out: PathBuf, jobs: Option<usize>) 
     })
 }
 
+/// The text of a scenario shipped in the module (`scenarios/<name>.toml`).
+#[pyfunction]
+fn scenario_text(name: &str) -> PyResult<&'static str> {
+    crate::scenario::shipped::shipped(name).map_err(|e| PyValueError::new_err(e.to_string()))
+}
+
+/// The names of the shipped scenarios.
+#[pyfunction]
+fn scenario_names() -> Vec<&'static str> {
+    crate::scenario::shipped::SHIPPED
+        .iter()
+        .map(|(n, _)| *n)
+        .collect()
+}
+
 /// What a caller of the engine needs of a scenario before running it: name, run count,
 /// seed, sample rate and samples per run.
 #[pyfunction]
@@ -385,6 +405,8 @@ fn _insbench(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(noise, m)?)?;
     m.add_function(wrap_pyfunction!(dataset, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_text, m)?)?;
+    m.add_function(wrap_pyfunction!(scenario_names, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_info, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

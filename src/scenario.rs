@@ -11,6 +11,7 @@ use crate::error::{Error, Result, describe_toml_error};
 use crate::motion::{InitialConfig, MotionConfig};
 
 mod evaluation;
+pub mod shipped;
 use crate::sensors::ImuErrorConfig;
 pub use evaluation::{EvaluationConfig, OutageMode, Window};
 
@@ -85,7 +86,8 @@ impl Scenario {
                 *p = dir.join(&*p);
             }
         }
-        s.validate()?;
+        s.validate()
+            .map_err(|e| with_method_line(e, text, &s.methods))?;
         Ok(s)
     }
 
@@ -246,9 +248,100 @@ impl Scenario {
     }
 }
 
+/// An error about a method's field, with the line of the scenario that holds the field
+/// (the file, the method and the field are in the message already).
+fn with_method_line(e: Error, text: &str, methods: &[MethodConfig]) -> Error {
+    let Error::InvalidParameter {
+        context,
+        field,
+        message,
+    } = e
+    else {
+        return e;
+    };
+    let line = methods
+        .iter()
+        .find(|m| context.contains(&format!("method `{}`", m.label)))
+        .and_then(|m| method_field_line(text, &m.label, &field, &message));
+    let message = match line {
+        Some((n, l)) => format!("{message} (line {n}: {l})"),
+        None => message,
+    };
+    Error::InvalidParameter {
+        context,
+        field,
+        message,
+    }
+}
+
+/// The line (1-based) and text of the line holding `field` in method `label`'s block; for
+/// an error inside `params`, the line of the parameter the message names in backticks.
+fn method_field_line(
+    text: &str,
+    label: &str,
+    field: &str,
+    message: &str,
+) -> Option<(usize, String)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let quoted = format!("\"{label}\"");
+    let at =
+        (lines.iter()).position(|l| l.trim_start().starts_with("label") && l.contains(&quoted))?;
+    let header = |l: &&str| l.trim_start().starts_with("[[");
+    let start = lines[..=at].iter().rposition(header).unwrap_or(at);
+    let end = lines[at + 1..]
+        .iter()
+        .position(header)
+        .map_or(lines.len(), |i| at + 1 + i);
+    let named = message
+        .split('`')
+        .nth(1)
+        .filter(|w| !w.is_empty() && !w.contains(' '));
+    let last = field.rsplit('.').next().unwrap_or(field);
+    let keys = [named.filter(|_| last == "params"), Some(last)];
+    let found = keys
+        .iter()
+        .flatten()
+        .find_map(|k| (start..end).find(|&i| lines[i].contains(k)))?;
+    Some((found + 1, lines[found].trim().to_string()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_method_error_names_the_method_the_field_and_its_line_once() {
+        let head = "name = \"x\"\nsample_rate_hz = 75.0\nduration_s = 20.0\n[initial]\nlat_deg = 44.0\nlon_deg = -76.0\nheight_m = 90.0\nspeed_mps = 10.0\nazimuth_deg = 30.0\npitch_deg = 0.0\nroll_deg = 0.0\n";
+        let kind = format!(
+            "{head}[[method]]\nlabel = \"NSY\"\nkind = \"raw\"\n[[method]]\nlabel = \"WDN\"\nkind = \"wavlet\"\n"
+        );
+        let e = Scenario::parse(&kind, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("s.toml: method `WDN`: field `kind`: unknown method `wavlet`"),
+            "{e}"
+        );
+        assert!(e.contains("(line 17: kind = \"wavlet\")"), "{e}");
+        assert!(
+            !e.contains("gyro_x") && e.matches("s.toml").count() == 1,
+            "{e}"
+        );
+        let param = format!(
+            "{head}[[method]]\nlabel = \"WDN\"\nkind = \"wavelet\"\nparams = {{ lod = 3 }}\n"
+        );
+        let e = Scenario::parse(&param, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("method `WDN`: field `params`") && e.contains("`lod`"),
+            "{e}"
+        );
+        assert!(
+            e.contains("(line 15: params = { lod = 3 })") && !e.contains("gyro_x"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn unknown_top_level_field_names_line_and_field() {

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import _external, _insbench
 
-__all__ = ["fos", "wden", "denoise", "run", "simulate", "noise", "benchmark", "dataset", "evaluate"]
+__all__ = ["fos", "wden", "denoise", "run", "simulate", "noise", "benchmark", "dataset", "evaluate", "scenario", "scenarios"]
 __version__ = _insbench.__version__
 
 _TABLES = ("runs", "summary", "outages")
@@ -176,3 +176,33 @@ def evaluate(config_path, out=None, jobs=None):
         return collect(out)
     with tempfile.TemporaryDirectory(prefix="insbench-") as tmp:
         return collect(tmp)
+
+
+def scenarios():
+    """The names of the scenarios shipped in the package (those of ``scenarios/``, sweeps aside)."""
+    return list(_insbench.scenario_names())
+
+
+def scenario(name):
+    """The path of shipped scenario ``name`` (e.g. ``"paper-120s"``), for any function here.
+
+    The text is compiled into the package and written once per version into the
+    temporary folder, so it works outside the repository; an unknown name raises
+    ``ValueError`` listing the shipped ones.
+    """
+    text = _insbench.scenario_text(str(name))
+    stem = str(name)[:-5] if str(name).endswith(".toml") else str(name)
+    d = os.path.join(tempfile.gettempdir(), f"insbench-{__version__}-scenarios")
+    os.makedirs(d, exist_ok=True)
+    path = os.path.join(d, f"{stem}.toml")
+    try:
+        with open(path, encoding="utf-8") as f:
+            if f.read() == text:
+                return path
+    except OSError:
+        pass
+    tmp = f"{path}.{os.getpid()}.tmp"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(tmp, path)
+    return path

@@ -348,15 +348,26 @@ impl MethodConfig {
                 "must be 0 with compensate = \"nav\": the INS state is carried causally from one segment to the next",
             ));
         }
+        if method_kind(&self.kind).is_none() {
+            return Err(Error::invalid(
+                &here,
+                "kind",
+                format!("unknown method `{}`; known: {}", self.kind, kind_names()),
+            ));
+        }
         let mut per_axis = Vec::with_capacity(6);
         for axis in Axis::ALL {
             let mut table = self.params.clone();
-            if let Some(over) = self.axes.get(axis.name()) {
-                for (k, v) in over {
-                    table.insert(k.clone(), v.clone());
+            // An axis is named only where its own overrides are part of the parameters.
+            let ctx = match self.axes.get(axis.name()) {
+                Some(over) => {
+                    for (k, v) in over {
+                        table.insert(k.clone(), v.clone());
+                    }
+                    format!("{here} (params with axes.{})", axis.name())
                 }
-            }
-            let ctx = format!("{context}: method `{}` axis {}", self.label, axis.name());
+                None => here.clone(),
+            };
             per_axis.push(build(&self.kind, &table, &ctx)?);
         }
         Ok(AxisMethods {

@@ -410,3 +410,13 @@ def test_denoise_with_the_wavelet_defaults_is_wden_per_segment():
     out = insbench.denoise(y, 75.0, method="wavelet", segment_s=15.0)
     by_hand = np.concatenate([insbench.wden(y[i:i + 1125]) for i in range(0, len(y), 1125)])
     assert_same_bits(out, by_hand)
+
+
+def test_shipped_scenarios_are_the_repository_files():
+    root = Path(__file__).resolve().parents[2] / "scenarios"
+    names = insbench.scenarios()
+    assert "paper-120s" in names and not any(n.startswith("sweep-") for n in names)
+    for n in names:
+        assert Path(insbench.scenario(n)).read_text() == (root / f"{n}.toml").read_text(), n
+    with pytest.raises(ValueError, match="shipped: paper-120s"):
+        insbench.scenario("paper")
