@@ -199,14 +199,19 @@ pub fn kind_names() -> String {
 ///
 /// `context` names where the table came from, for error messages.
 pub fn build(kind: &str, params: &toml::Table, context: &str) -> Result<Box<dyn Denoiser>> {
-    let Some(k) = method_kind(kind) else {
-        return Err(Error::invalid(
+    (kind_of(kind, context)?.build)(params, context)
+}
+
+/// The registered kind called `kind`, or the error listing every kind (`context` names
+/// where it was written).
+fn kind_of(kind: &str, context: &str) -> Result<&'static MethodKind> {
+    method_kind(kind).ok_or_else(|| {
+        Error::invalid(
             context,
             "kind",
             format!("unknown method `{kind}`; known: {}", kind_names()),
-        ));
-    };
-    (k.build)(params, context)
+        )
+    })
 }
 
 /// Deserialize a method's parameter struct from a table, naming the context on error.
@@ -348,13 +353,7 @@ impl MethodConfig {
                 "must be 0 with compensate = \"nav\": the INS state is carried causally from one segment to the next",
             ));
         }
-        if method_kind(&self.kind).is_none() {
-            return Err(Error::invalid(
-                &here,
-                "kind",
-                format!("unknown method `{}`; known: {}", self.kind, kind_names()),
-            ));
-        }
+        let kind = kind_of(&self.kind, &here)?;
         let mut per_axis = Vec::with_capacity(6);
         for axis in Axis::ALL {
             let mut table = self.params.clone();
@@ -368,7 +367,7 @@ impl MethodConfig {
                 }
                 None => here.clone(),
             };
-            per_axis.push(build(&self.kind, &table, &ctx)?);
+            per_axis.push((kind.build)(&table, &ctx)?);
         }
         Ok(AxisMethods {
             label: self.label.clone(),

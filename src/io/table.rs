@@ -102,21 +102,8 @@ impl Column {
                 x.iter().map(|v| v.unwrap_or(0) as u64).collect(),
             ));
         }
-        if let Some(x) = any.downcast_ref::<StringArray>() {
-            return Some(Column::Str(
-                x.iter().map(|v| v.unwrap_or("").to_string()).collect(),
-            ));
-        }
-        // Polars and newer pyarrow write text as large or view strings.
-        if let Some(x) = any.downcast_ref::<LargeStringArray>() {
-            return Some(Column::Str(
-                x.iter().map(|v| v.unwrap_or("").to_string()).collect(),
-            ));
-        }
-        if let Some(x) = any.downcast_ref::<StringViewArray>() {
-            return Some(Column::Str(
-                x.iter().map(|v| v.unwrap_or("").to_string()).collect(),
-            ));
+        if let Some(x) = text_cells(a) {
+            return Some(Column::Str(x.into_iter().map(String::from).collect()));
         }
         if let Some(x) = any.downcast_ref::<BooleanArray>() {
             return Some(Column::Bool(x.iter().map(|v| v.unwrap_or(false)).collect()));
@@ -521,8 +508,8 @@ pub fn parquet_row_groups(path: &Path) -> Result<Vec<usize>> {
         .collect())
 }
 
-/// The cells of a text column (plain, large or view strings) as slices of the array;
-/// `None` for another type.
+/// The cells of a text column (plain, large or view strings: polars and newer pyarrow
+/// write the latter two) as slices of the array; `None` for another type.
 pub fn text_cells(a: &dyn Array) -> Option<Vec<&str>> {
     let any = a.as_any();
     if let Some(x) = any.downcast_ref::<StringArray>() {

@@ -117,10 +117,7 @@ fn variants(
             for x in values {
                 let mut table = v.table.clone();
                 super::sweep::set_path(&mut table, key, x.clone(), ctx)?;
-                let text = match x {
-                    toml::Value::String(s) => s.clone(),
-                    other => other.to_string(),
-                };
+                let text = super::sweep::value_text(x);
                 let setting = format!("{} {key}={text}", v.setting).trim().to_string();
                 next.push(Variant { setting, table });
             }

@@ -35,14 +35,14 @@ pub fn write_noisy(s: &Scenario, text: &str, runs: usize, path: &Path) -> Result
     let model = s.imu.resolve(&s.context())?;
     let noise = noise_fingerprint(text, &s.source)?;
     let mut w: Option<TableWriter> = None;
+    let meta = [
+        ("scenario".to_string(), s.name.clone()),
+        ("seed".to_string(), s.seed.to_string()),
+    ];
     let mut rows = 0;
     for run in 0..runs as u64 {
         let noisy = crate::sensors::corrupt(&model, &truth_imu(s, run)?, s.seed, run);
         let t = stamped(&noisy, run, &run_fingerprint(&noise, s.seed, run));
-        let meta = [
-            ("scenario".to_string(), s.name.clone()),
-            ("seed".to_string(), s.seed.to_string()),
-        ];
         let w = match w.as_mut() {
             Some(w) => w,
             None => w.insert(TableWriter::create(path, t.schema(), &meta)?),

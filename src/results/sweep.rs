@@ -67,7 +67,8 @@ pub struct SweepConfig {
     pub vary: Vec<Vary>,
 }
 
-fn value_text(v: &toml::Value) -> String {
+/// A varied value as written in settings: text bare, anything else as TOML.
+pub(crate) fn value_text(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => s.clone(),
         other => other.to_string(),
